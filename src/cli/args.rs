@@ -1,0 +1,84 @@
+//! Command-line arguments (clap derive). No logic: validation and defaults are in `config`.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// Segment raw 3D scans into meaningful parts by hierarchical aggregation (Xiao, Fu, Tai).
+///
+/// Reads PLY (ascii or binary, points or meshes) and LAS/LAZ; writes every input point, in input
+/// order, with every property it carried, plus what hagg computed.
+#[derive(Debug, Parser)]
+#[command(name = "hagg", version, about, long_about = None, propagate_version = true)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+    /// Worker threads (0 = one per core). Output is identical for any value.
+    #[arg(long, global = true, default_value_t = 0, value_name = "N")]
+    pub threads: usize,
+    /// Do not show progress bars on stderr.
+    #[arg(long, short, global = true)]
+    pub quiet: bool,
+}
+
+/// hagg's commands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Describe a file: format, point count, properties, faces, bounding box, origin, median
+    /// point spacing (and for LAS: version, point format, scale, offset, CRS).
+    Info(InfoArgs),
+    /// Compute the neighbourhood graph and per-point geometry, and write every input point with
+    /// `nx ny nz curvature` added.
+    Features(FeaturesArgs),
+}
+
+/// `hagg info`.
+#[derive(Debug, clap::Args)]
+pub struct InfoArgs {
+    /// The file to describe (.ply, .las, .laz; detected from its content).
+    pub input: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Which fine graph to build.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum GraphArg {
+    /// The mesh's edges when the input has faces, the k-NN graph otherwise.
+    Auto,
+    /// The symmetric k-nearest-neighbour graph, even for meshes.
+    Knn,
+    /// The mesh's edges with cotangent weights (the paper's original path); needs faces.
+    Mesh,
+}
+
+/// `hagg features`.
+#[derive(Debug, clap::Args)]
+pub struct FeaturesArgs {
+    /// The scan or mesh to read (.ply, .las, .laz; detected from its content).
+    pub input: PathBuf,
+    /// Where to write the result: PLY (binary unless --ascii), or LAS/LAZ when the name ends in
+    /// .las/.laz (LAS input only: its point format, header and VLRs are kept and the new fields
+    /// added as extra bytes). Written to a temporary file, then renamed; never the input itself.
+    #[arg(short, long, value_name = "FILE")]
+    pub output: PathBuf,
+    /// Neighbours per point in the graph (the paper's k; 15–25 is typical). Larger k joins
+    /// more of the surface into each point's neighbourhood and slows everything linearly.
+    #[arg(long, default_value_t = 20, value_name = "K")]
+    pub k: usize,
+    /// Neighbours used to estimate normals, curvature and convexity (k_geom ≥ 3). Larger values
+    /// smooth noise away but blur thin parts and sharp edges; separate from --k.
+    #[arg(long, default_value_t = 40, value_name = "K")]
+    pub geom_k: usize,
+    /// Which fine graph to build.
+    #[arg(long, value_enum, default_value_t = GraphArg::Auto)]
+    pub graph: GraphArg,
+    /// Write PLY as ascii instead of binary little-endian.
+    #[arg(long)]
+    pub ascii: bool,
+    /// Also write a JSON report: counts, graph degrees, timings per stage, peak memory,
+    /// diagnostics.
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
+}

@@ -1,0 +1,209 @@
+//! The command line: parse (args), validate (config), run the pipeline, report. The only module
+//! that knows clap, indicatif and anyhow.
+
+pub mod args;
+pub mod config;
+pub mod progress;
+
+use crate::cloud::{PointCloud, Source, Values};
+use crate::pipeline::Progress;
+use crate::{io, pipeline};
+use anyhow::{Context, Result};
+use args::{Cli, Command, FeaturesArgs, InfoArgs};
+use std::io::Write;
+use std::time::Instant;
+
+/// Runs a parsed command line.
+///
+/// # Errors
+/// Any error from reading, validating or writing, with the file it concerns.
+pub fn run(cli: Cli) -> Result<()> {
+    if cli.threads > 0 {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(cli.threads)
+            .build_global()
+            .context("cannot start the worker threads")?;
+    }
+    match &cli.command {
+        Command::Info(a) => info(a),
+        Command::Features(a) => features(a, cli.quiet),
+    }
+}
+
+/// `(name, type)` of every vertex property of the input.
+fn vertex_properties(cloud: &PointCloud) -> Vec<(String, String)> {
+    let describe = |v: &Values| match v {
+        Values::Scalar(c) => c.scalar().ply_name().to_string(),
+        Values::List { count, values, .. } => {
+            format!("list {} {}", count.ply_name(), values.scalar().ply_name())
+        }
+    };
+    match &cloud.source {
+        Source::Ply(d) => d.elements[d.vertex]
+            .properties
+            .iter()
+            .map(|p| (p.name.clone(), describe(&p.values)))
+            .collect(),
+        Source::Las(d) => io::las::columns(d)
+            .map(|cols| {
+                cols.iter()
+                    .map(|(n, v)| (n.clone(), describe(v)))
+                    .collect()
+            })
+            .unwrap_or_default(),
+    }
+}
+
+fn info(a: &InfoArgs) -> Result<()> {
+    let cloud = io::read(&a.input)?;
+    let mut facts: Vec<(String, serde_json::Value)> = Vec::new();
+    let mut put = |k: &str, v: serde_json::Value| facts.push((k.to_string(), v));
+    match &cloud.source {
+        Source::Ply(d) => {
+            put("format", format!("ply {:?}", d.encoding).to_lowercase().into());
+            let others: Vec<String> = d
+                .elements
+                .iter()
+                .filter(|e| e.name != "vertex")
+                .map(|e| format!("{} {}", e.name, e.count))
+                .collect();
+            if !others.is_empty() {
+                put("elements", others.join(", ").into());
+            }
+            if !d.comments.is_empty() {
+                put("comments", d.comments.join(" | ").into());
+            }
+        }
+        Source::Las(d) => {
+            put("format", if d.compressed { "laz" } else { "las" }.into());
+            for (k, v) in io::las::describe(d) {
+                put(&k, v.into());
+            }
+        }
+    }
+    put("points", cloud.len().into());
+    put("valid points", cloud.valid_count().into());
+    if let Some(t) = &cloud.triangles {
+        put("triangles", t.len().into());
+    }
+    let props: Vec<String> = vertex_properties(&cloud)
+        .into_iter()
+        .map(|(n, t)| format!("{n}:{t}"))
+        .collect();
+    put("properties", props.join(" ").into());
+    if let Some((lo, hi)) = cloud.bounds() {
+        put("bbox min", format!("{} {} {}", lo[0], lo[1], lo[2]).into());
+        put("bbox max", format!("{} {} {}", hi[0], hi[1], hi[2]).into());
+    }
+    put(
+        "origin",
+        format!("{} {} {}", cloud.origin[0], cloud.origin[1], cloud.origin[2]).into(),
+    );
+    if let Some(s) = pipeline::median_spacing(&cloud) {
+        put("median spacing", s.into());
+    }
+    let mut out = std::io::stdout().lock();
+    if a.json {
+        let map: serde_json::Map<String, serde_json::Value> = facts
+            .into_iter()
+            .map(|(k, v)| (k.replace(' ', "_"), v))
+            .collect();
+        writeln!(out, "{}", serde_json::to_string_pretty(&map)?)?;
+    } else {
+        writeln!(out, "{}", a.input.display())?;
+        for (k, v) in facts {
+            let v = match v {
+                serde_json::Value::String(s) => s,
+                other => other.to_string(),
+            };
+            writeln!(out, "  {k:<15} {v}")?;
+        }
+    }
+    Ok(())
+}
+
+#[derive(serde::Serialize)]
+struct FeaturesJson<'a> {
+    hagg: &'static str,
+    command: &'static str,
+    input: String,
+    output: String,
+    parameters: &'a pipeline::FeaturesConfig,
+    graph_used: &'static str,
+    threads: usize,
+    #[serde(flatten)]
+    report: &'a pipeline::FeaturesReport,
+    renamed_properties: &'a [(String, String)],
+    output_format: &'a str,
+    total_seconds: f64,
+    peak_rss_bytes: Option<u64>,
+}
+
+fn features(a: &FeaturesArgs, quiet: bool) -> Result<()> {
+    let start = Instant::now();
+    let config = config::features(a)?;
+    let bars = progress::Bars::new(quiet);
+    bars.message("reading");
+    let t = Instant::now();
+    let cloud = io::read(&a.input)?;
+    let read_seconds = t.elapsed().as_secs_f64();
+    bars.finish();
+    if cloud.valid_count() == 0 {
+        anyhow::bail!("{}: no point with finite coordinates", a.input.display());
+    }
+    let mode = pipeline::resolve_graph(&cloud, config.graph)?;
+    let config = pipeline::FeaturesConfig {
+        graph: mode,
+        ..config
+    };
+    let mut result = pipeline::features(&cloud, &config, &bars);
+    result.report.timings.insert(
+        0,
+        pipeline::Timing {
+            stage: "read",
+            seconds: read_seconds,
+        },
+    );
+    bars.message("writing");
+    let t = Instant::now();
+    let columns = pipeline::feature_columns(&result, cloud.len());
+    let options = io::WriteOptions {
+        ascii: a.ascii,
+        comments: vec![format!(
+            "hagg {} features k={} geom_k={} graph={}",
+            env!("CARGO_PKG_VERSION"),
+            config.k,
+            config.geom_k,
+            if mode == pipeline::GraphMode::Mesh { "mesh" } else { "knn" }
+        )],
+    };
+    let summary = io::write_cloud(&a.output, &cloud, &columns, &options)?;
+    result.report.timings.push(pipeline::Timing {
+        stage: "write",
+        seconds: t.elapsed().as_secs_f64(),
+    });
+    bars.finish();
+    for (from, to) in &summary.renamed {
+        if !quiet {
+            eprintln!("hagg: input property '{from}' kept as '{to}'");
+        }
+    }
+    if let Some(path) = &a.report {
+        let json = FeaturesJson {
+            hagg: env!("CARGO_PKG_VERSION"),
+            command: "features",
+            input: a.input.display().to_string(),
+            output: a.output.display().to_string(),
+            parameters: &config,
+            graph_used: result.report.graph.kind,
+            threads: rayon::current_num_threads(),
+            report: &result.report,
+            renamed_properties: &summary.renamed,
+            output_format: &summary.format,
+            total_seconds: start.elapsed().as_secs_f64(),
+            peak_rss_bytes: io::peak_rss_bytes(),
+        };
+        io::json::write(path, &json)?;
+    }
+    Ok(())
+}

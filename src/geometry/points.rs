@@ -1,0 +1,150 @@
+//! Covariance normals and the signed point-set curvature of ALGORITHM.md §5.1.
+//!
+//! For point i with neighbours j (self excluded), in f64 around p_i:
+//! ```text
+//!  C     = Σ_{j ∪ i} (p − p̄)(p − p̄)ᵀ, eigenvalues λ0 ≤ λ1 ≤ λ2, n = eigenvector of λ0
+//!  σ     = λ0 / (λ0 + λ1 + λ2)                         surface variation
+//!  δ     = p_i − (1/k) Σ_j p_j
+//!  ρ̄²    = (1/k) Σ_j ‖(p_j − p_i) − ((p_j − p_i)·n) n‖²  tangential spread
+//!  H     = 2 (δ·n) / ρ̄²                                 ≈ mean curvature, 1/length
+//! ```
+
+use super::eigen::{eigenvalues, eigenvector};
+use crate::math::Vec3;
+
+/// The geometry of one point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointGeometry {
+    /// Unit normal, NaN when undefined.
+    pub normal: Vec3,
+    /// Signed curvature H along `normal`, NaN when undefined.
+    pub curvature: f32,
+    /// Surface variation, NaN when undefined.
+    pub surface_variation: f32,
+}
+
+impl PointGeometry {
+    /// The value for a neighbourhood that defines no plane.
+    pub const UNDEFINED: PointGeometry = PointGeometry {
+        normal: [f32::NAN; 3],
+        curvature: f32::NAN,
+        surface_variation: f32::NAN,
+    };
+
+    /// True when the neighbourhood defined a normal.
+    pub fn is_defined(&self) -> bool {
+        !self.normal[0].is_nan()
+    }
+}
+
+/// Estimates normal, curvature and surface variation of point `i` from its neighbours `nbrs`.
+///
+/// # Parameters
+/// - `xyz`: all points; `nbrs`: indices into `xyz`, self excluded (duplicates allowed).
+/// - `orient`: a reference direction (the input's normal); the estimate is flipped to agree.
+///
+/// # Returns
+/// [`PointGeometry::UNDEFINED`] when fewer than 2 neighbours are given or they are collinear.
+///
+/// # Complexity
+/// O(k).
+pub fn estimate(xyz: &[Vec3], i: usize, nbrs: &[u32], orient: Option<Vec3>) -> PointGeometry {
+    let k = nbrs.len();
+    if k < 2 {
+        return PointGeometry::UNDEFINED;
+    }
+    let pi = xyz[i];
+    let mut s = [0.0f64; 3];
+    let mut ss = [0.0f64; 6];
+    for &j in nbrs {
+        let p = xyz[j as usize];
+        let q = [
+            (p[0] - pi[0]) as f64,
+            (p[1] - pi[1]) as f64,
+            (p[2] - pi[2]) as f64,
+        ];
+        s[0] += q[0];
+        s[1] += q[1];
+        s[2] += q[2];
+        ss[0] += q[0] * q[0];
+        ss[1] += q[0] * q[1];
+        ss[2] += q[0] * q[2];
+        ss[3] += q[1] * q[1];
+        ss[4] += q[1] * q[2];
+        ss[5] += q[2] * q[2];
+    }
+    // Self is the origin of q: it adds nothing to the sums but counts in the mean.
+    let m = (k + 1) as f64;
+    let mean = [s[0] / m, s[1] / m, s[2] / m];
+    let cov = [
+        ss[0] - m * mean[0] * mean[0],
+        ss[1] - m * mean[0] * mean[1],
+        ss[2] - m * mean[0] * mean[2],
+        ss[3] - m * mean[1] * mean[1],
+        ss[4] - m * mean[1] * mean[2],
+        ss[5] - m * mean[2] * mean[2],
+    ];
+    let ev = eigenvalues(&cov);
+    let trace = ev[0].max(0.0) + ev[1].max(0.0) + ev[2].max(0.0);
+    if !(trace > 0.0) || ev[1] <= 1e-12 * ev[2] {
+        return PointGeometry::UNDEFINED;
+    }
+    let Some(mut n) = eigenvector(&cov, ev[0]) else {
+        return PointGeometry::UNDEFINED;
+    };
+    if let Some(o) = orient {
+        if (n[0] * o[0] as f64 + n[1] * o[1] as f64 + n[2] * o[2] as f64) < 0.0 {
+            n = [-n[0], -n[1], -n[2]];
+        }
+    }
+    // δ = p_i − centroid of the neighbours = −(mean of q over the k neighbours).
+    let kf = k as f64;
+    let delta_n = -(s[0] * n[0] + s[1] * n[1] + s[2] * n[2]) / kf;
+    // Σ (q·n)² = nᵀ (Σ q qᵀ) n.
+    let qn2 = n[0] * n[0] * ss[0]
+        + n[1] * n[1] * ss[3]
+        + n[2] * n[2] * ss[5]
+        + 2.0 * (n[0] * n[1] * ss[1] + n[0] * n[2] * ss[2] + n[1] * n[2] * ss[4]);
+    let rho2 = (ss[0] + ss[3] + ss[5] - qn2) / kf;
+    let curvature = if rho2 > 0.0 { 2.0 * delta_n / rho2 } else { 0.0 };
+    PointGeometry {
+        normal: [n[0] as f32, n[1] as f32, n[2] as f32],
+        curvature: curvature as f32,
+        surface_variation: (ev[0].max(0.0) / trace) as f32,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paraboloid_curvature() {
+        // z = -(x² + y²)/2 · κ has mean curvature κ at the apex, convex along +z.
+        let kappa = 2.0f32;
+        let mut xyz = vec![[0.0f32; 3]];
+        for a in -4..=4 {
+            for b in -4..=4 {
+                if a == 0 && b == 0 {
+                    continue;
+                }
+                let (x, y) = (a as f32 * 0.01, b as f32 * 0.01);
+                xyz.push([x, y, -0.5 * kappa * (x * x + y * y)]);
+            }
+        }
+        let nbrs: Vec<u32> = (1..xyz.len() as u32).collect();
+        let g = estimate(&xyz, 0, &nbrs, Some([0.0, 0.0, 1.0]));
+        assert!((g.normal[2] - 1.0).abs() < 1e-5);
+        assert!((g.curvature - kappa).abs() / kappa < 0.05, "{}", g.curvature);
+        let flipped = estimate(&xyz, 0, &nbrs, Some([0.0, 0.0, -1.0]));
+        assert!((flipped.curvature + g.curvature).abs() < 1e-4);
+    }
+
+    #[test]
+    fn degenerate_neighbourhoods() {
+        let xyz = [[0.0f32; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 0.0]];
+        assert!(!estimate(&xyz, 0, &[1], None).is_defined());
+        assert!(!estimate(&xyz, 0, &[1, 2], None).is_defined(), "collinear");
+        assert!(!estimate(&xyz, 0, &[3, 3], None).is_defined(), "all duplicates");
+    }
+}

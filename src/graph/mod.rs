@@ -1,0 +1,81 @@
+//! The fine neighbourhood graph G⁰ (ALGORITHM.md §1, §5.1): symmetric, in CSR, self-free.
+//!
+//! ```text
+//!  offsets: [0, 3, 5, ...]            len N + 1
+//!  targets: [4 9 17 | 2 8 | ...]      row i = targets[offsets[i]..offsets[i+1]], ascending
+//!  weights: [c c c  | c c | ...]      mesh graphs only: cotangent weights c_ij (§1.1)
+//! ```
+//! Architecture invariant: every edge (i, j) is stored in both rows, no row holds its own index,
+//! rows are sorted ascending (so the graph is a deterministic function of its input).
+
+pub mod knn;
+pub mod mesh;
+
+/// A symmetric graph in compressed sparse rows.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct NeighborGraph {
+    /// Row offsets, `N + 1` of them.
+    pub offsets: Vec<usize>,
+    /// Neighbour indices, rows ascending.
+    pub targets: Vec<u32>,
+    /// Per-entry weights (cotangent weights for mesh graphs), or empty.
+    pub weights: Vec<f32>,
+}
+
+impl NeighborGraph {
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    /// True when the graph has no node.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The neighbours of node `i`.
+    #[inline]
+    pub fn neighbors(&self, i: usize) -> &[u32] {
+        &self.targets[self.offsets[i]..self.offsets[i + 1]]
+    }
+
+    /// The weights of node `i`'s edges (empty slice when the graph is unweighted).
+    #[inline]
+    pub fn row_weights(&self, i: usize) -> &[f32] {
+        if self.weights.is_empty() {
+            &[]
+        } else {
+            &self.weights[self.offsets[i]..self.offsets[i + 1]]
+        }
+    }
+
+    /// The degree of node `i`.
+    #[inline]
+    pub fn degree(&self, i: usize) -> usize {
+        self.offsets[i + 1] - self.offsets[i]
+    }
+
+    /// Number of undirected edges.
+    pub fn edge_count(&self) -> usize {
+        self.targets.len() / 2
+    }
+
+    /// Checks the architecture invariant (symmetric, sorted, self-free); for tests and debugging.
+    pub fn check_invariants(&self) -> Result<(), String> {
+        for i in 0..self.len() {
+            let row = self.neighbors(i);
+            if row.windows(2).any(|w| w[0] >= w[1]) {
+                return Err(format!("row {i} is not strictly ascending"));
+            }
+            for &j in row {
+                if j as usize == i {
+                    return Err(format!("row {i} holds itself"));
+                }
+                if self.neighbors(j as usize).binary_search(&(i as u32)).is_err() {
+                    return Err(format!("edge ({i}, {j}) is not mirrored"));
+                }
+            }
+        }
+        Ok(())
+    }
+}

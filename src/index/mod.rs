@@ -1,0 +1,139 @@
+//! k-nearest-neighbour search: hagg's API over kiddo (no other module names kiddo).
+//!
+//! Queries run block by block so that a caller can consume a large neighbourhood (the geometry's
+//! k_geom = 40) without ever holding it for every point: a block of neighbour lists lives only
+//! while the caller turns it into normals and graph edges.
+//!
+//! ```text
+//!  KnnBlock (rows = points start..start+len, row width = k)
+//!  idx:   [ j0 j1 .. j(k-1) | j0 j1 .. | ... ]   nearest first, self removed, u32::MAX padding
+//!  dist2: [ d0 d1 .. d(k-1) | ...             ]   squared distances, ascending
+//!  count: [ c | c | ... ]                          valid entries per row (< k when N - 1 < k)
+//! ```
+
+pub mod brute_force;
+
+use crate::math::Vec3;
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use rayon::prelude::*;
+use std::num::NonZeroUsize;
+
+/// Points per query block.
+pub const BLOCK: usize = 1 << 16;
+
+/// A spatial index over a fixed set of points.
+pub struct KnnIndex {
+    tree: Option<ImmutableKdTree<f32, 3>>,
+    len: usize,
+}
+
+/// The neighbour lists of one block of points.
+#[derive(Debug, Default)]
+pub struct KnnBlock {
+    /// Index of the block's first point.
+    pub start: usize,
+    /// Number of points in the block.
+    pub len: usize,
+    /// Row width.
+    pub k: usize,
+    /// `len * k` neighbour indices, nearest first, self removed; `u32::MAX` past `count`.
+    pub idx: Vec<u32>,
+    /// `len * k` squared distances matching `idx`.
+    pub dist2: Vec<f32>,
+    /// Valid entries per row.
+    pub count: Vec<u32>,
+}
+
+impl KnnBlock {
+    /// The neighbours of the block's `r`-th point: indices and squared distances.
+    #[inline]
+    pub fn row(&self, r: usize) -> (&[u32], &[f32]) {
+        let c = self.count[r] as usize;
+        let a = r * self.k;
+        (&self.idx[a..a + c], &self.dist2[a..a + c])
+    }
+}
+
+impl KnnIndex {
+    /// Builds the index over `points` (all finite).
+    ///
+    /// Complexity: O(N log N), parallel.
+    pub fn build(points: &[Vec3]) -> KnnIndex {
+        let tree = if points.is_empty() {
+            None
+        } else {
+            // Construction only fails for empty input or coordinates at f32::MAX, which the
+            // relative-coordinate invariant excludes; fall back to "no neighbours" if it ever does.
+            ImmutableKdTree::new_from_slice_parallel(points).ok()
+        };
+        KnnIndex {
+            tree,
+            len: points.len(),
+        }
+    }
+
+    /// For every point of `points` (the indexed set itself), finds its `k` nearest other points,
+    /// block by block, and hands each block to `consume` in order.
+    ///
+    /// Self is removed by index, so duplicates of a point are neighbours at distance 0. When more
+    /// than `k` points coincide and self is not among the `k + 1` returned, the farthest is
+    /// dropped instead. Rows hold fewer than `k` entries when `N - 1 < k`.
+    ///
+    /// Complexity: O(N k log N), parallel within each block; deterministic.
+    pub fn knn_blocks(&self, points: &[Vec3], k: usize, mut consume: impl FnMut(&KnnBlock)) {
+        let n = points.len();
+        let mut block = KnnBlock {
+            k,
+            ..Default::default()
+        };
+        let want = (k + 1).min(self.len.max(1));
+        let mut start = 0;
+        while start < n {
+            let len = BLOCK.min(n - start);
+            block.start = start;
+            block.len = len;
+            block.idx.clear();
+            block.idx.resize(len * k, u32::MAX);
+            block.dist2.clear();
+            block.dist2.resize(len * k, f32::INFINITY);
+            block.count.clear();
+            block.count.resize(len, 0);
+            if let (Some(tree), Some(want)) = (&self.tree, NonZeroUsize::new(want)) {
+                block
+                    .idx
+                    .par_chunks_mut(k.max(1))
+                    .zip(block.dist2.par_chunks_mut(k.max(1)))
+                    .zip(block.count.par_iter_mut())
+                    .enumerate()
+                    .with_min_len(256)
+                    .for_each_init(
+                        || tree.create_scratch::<SquaredEuclidean<f32>>(),
+                        |scratch, (r, ((idx, dist2), count))| {
+                            let i = start + r;
+                            let found = tree
+                                .query(&points[i])
+                                .nearest_n::<SquaredEuclidean<f32>>(want)
+                                .with_scratch(scratch)
+                                .execute();
+                            let mut c = 0;
+                            let mut skipped_self = false;
+                            for item in &found {
+                                if !skipped_self && item.item as usize == i {
+                                    skipped_self = true;
+                                    continue;
+                                }
+                                if c < k {
+                                    idx[c] = item.item;
+                                    dist2[c] = item.distance;
+                                    c += 1;
+                                }
+                            }
+                            *count = c as u32;
+                        },
+                    );
+            }
+            consume(&block);
+            start += len;
+        }
+    }
+}

@@ -1,0 +1,386 @@
+//! The one place that knows the stage order: sort → graph → geometry → output columns, with
+//! per-stage timings and diagnostics.
+//!
+//! Points are processed in Morton order (valid points only); every per-point result is mapped
+//! back to input order when output columns are made, and invalid points get NaN.
+
+use crate::cloud::{Column, PointCloud};
+use crate::error::{Error, Result};
+use crate::geometry::{self, Geometry};
+use crate::graph::{self, NeighborGraph};
+use crate::index::KnnIndex;
+use crate::math::{self, Vec3};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Which graph the fine level uses (ALGORITHM.md §1, §5.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GraphMode {
+    /// The symmetric k-NN graph.
+    Knn,
+    /// The mesh's edges (needs faces).
+    Mesh,
+    /// Mesh when the input has faces, k-NN otherwise.
+    Auto,
+}
+
+/// Parameters of `features`; every default lives here.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FeaturesConfig {
+    /// Neighbours per point in the k-NN graph (the paper's k, 15–25).
+    pub k: usize,
+    /// Neighbours for normals, curvature and convexity (ALGORITHM.md §5.1: k_geom).
+    pub geom_k: usize,
+    /// Which graph to build.
+    pub graph: GraphMode,
+}
+
+impl Default for FeaturesConfig {
+    fn default() -> Self {
+        FeaturesConfig {
+            k: 20,
+            geom_k: 40,
+            graph: GraphMode::Auto,
+        }
+    }
+}
+
+/// Progress reporting, implemented by the CLI (indicatif); the library never prints.
+pub trait Progress: Sync {
+    /// A stage of `total` units begins.
+    fn start(&self, stage: &'static str, total: u64);
+    /// `n` more units are done.
+    fn advance(&self, n: u64);
+    /// The current stage is over.
+    fn finish(&self);
+}
+
+/// Progress that shows nothing.
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn start(&self, _: &'static str, _: u64) {}
+    fn advance(&self, _: u64) {}
+    fn finish(&self) {}
+}
+
+/// Seconds spent in one stage.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Timing {
+    /// The stage's name.
+    pub stage: &'static str,
+    /// Wall-clock seconds.
+    pub seconds: f64,
+}
+
+/// Degree statistics of the fine graph.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct GraphReport {
+    /// `knn` or `mesh`.
+    pub kind: &'static str,
+    /// Nodes (valid points).
+    pub nodes: usize,
+    /// Undirected edges.
+    pub edges: usize,
+    /// Smallest degree.
+    pub degree_min: usize,
+    /// Median degree.
+    pub degree_median: usize,
+    /// Mean degree.
+    pub degree_mean: f64,
+    /// Largest degree.
+    pub degree_max: usize,
+    /// Points without any neighbour.
+    pub isolated: usize,
+    /// Mesh graphs: triangle diagnostics.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mesh: Option<graph::mesh::MeshDiagnostics>,
+}
+
+/// What `features` measured and noticed.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct FeaturesReport {
+    /// Points in the input.
+    pub input_points: usize,
+    /// Points with finite coordinates.
+    pub valid_points: usize,
+    /// Points kept but excluded from the graph (non-finite coordinates).
+    pub invalid_points: usize,
+    /// The fine graph.
+    pub graph: GraphReport,
+    /// Points whose neighbourhood defined no normal (written with NaN normals).
+    pub degenerate_neighbourhoods: usize,
+    /// Median distance to the nearest other point (absolute units), k-NN graphs only.
+    pub median_spacing: Option<f64>,
+    /// `input normals`, `mesh winding`, or `unoriented` (PCA normals have no inside).
+    pub normal_orientation: &'static str,
+    /// Per-stage wall-clock times.
+    pub timings: Vec<Timing>,
+}
+
+/// The result of `features`: everything in Morton order, plus the map back to input order.
+#[derive(Debug)]
+pub struct Features {
+    /// `order[s]` = input index of the point at sorted position `s` (valid points only).
+    pub order: Vec<u32>,
+    /// Relative coordinates in sorted order.
+    pub xyz: Vec<Vec3>,
+    /// The fine graph over sorted positions.
+    pub graph: NeighborGraph,
+    /// Geometry in sorted order.
+    pub geometry: Geometry,
+    /// What was measured.
+    pub report: FeaturesReport,
+}
+
+/// Decides the graph kind for `cloud`.
+///
+/// # Errors
+/// `--graph mesh` on an input without faces.
+pub fn resolve_graph(cloud: &PointCloud, mode: GraphMode) -> Result<GraphMode> {
+    let has_faces = cloud.triangles.as_ref().is_some_and(|t| !t.is_empty());
+    match mode {
+        GraphMode::Mesh if !has_faces => Err(Error::Parameter {
+            name: "--graph",
+            reason: "'mesh' needs an input with faces; this one has none (use knn or auto)".into(),
+        }),
+        GraphMode::Auto if has_faces => Ok(GraphMode::Mesh),
+        GraphMode::Auto => Ok(GraphMode::Knn),
+        m => Ok(m),
+    }
+}
+
+/// The valid points of `cloud` in Morton order, as input indices.
+///
+/// Complexity: O(N log N), parallel; ties broken by input index (deterministic).
+pub fn morton_order(cloud: &PointCloud) -> Vec<u32> {
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for (p, _) in cloud.xyz.iter().zip(&cloud.valid).filter(|(_, &v)| v) {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    let extent = (0..3).map(|a| hi[a] - lo[a]).fold(0.0f32, f32::max);
+    let inv = if extent > 0.0 { 1.0 / extent } else { 0.0 };
+    let mut keyed: Vec<(u64, u32)> = (0..cloud.len())
+        .into_par_iter()
+        .with_min_len(1 << 14)
+        .filter(|&i| cloud.valid[i])
+        .map(|i| (math::morton(cloud.xyz[i], lo, inv), i as u32))
+        .collect();
+    keyed.par_sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
+}
+
+/// Builds the fine graph and per-point geometry of `cloud`.
+///
+/// # Parameters
+/// `config` must be validated (k ≥ 3, geom_k ≥ 3) and its graph mode resolved by
+/// [`resolve_graph`]; an unresolved `Auto` is resolved here.
+///
+/// # Complexity
+/// O(N k_max log N) for the k-NN search (k_max = max(k, geom_k)), O(N k²) for the union;
+/// memory O(N k) (neighbour lists beyond k are consumed block by block).
+pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Progress) -> Features {
+    let mut timings = Vec::new();
+    let mut clock = Instant::now();
+    let mut lap = |stage: &'static str, timings: &mut Vec<Timing>| {
+        timings.push(Timing {
+            stage,
+            seconds: clock.elapsed().as_secs_f64(),
+        });
+        clock = Instant::now();
+    };
+    let mode = resolve_graph(cloud, config.graph).unwrap_or(GraphMode::Knn);
+    let order = morton_order(cloud);
+    let xyz: Vec<Vec3> = order.par_iter().map(|&i| cloud.xyz[i as usize]).collect();
+    let orient: Option<Vec<Vec3>> = cloud
+        .normals
+        .as_ref()
+        .map(|n| order.par_iter().map(|&i| n[i as usize]).collect());
+    lap("sort", &mut timings);
+    let n = xyz.len();
+    let (graph, geometry, mesh_diag, median_spacing) = match mode {
+        GraphMode::Mesh => {
+            let mut rank = vec![u32::MAX; cloud.len()];
+            for (s, &i) in order.iter().enumerate() {
+                rank[i as usize] = s as u32;
+            }
+            let tris: Vec<[u32; 3]> = cloud
+                .triangles
+                .as_deref()
+                .unwrap_or(&[])
+                .iter()
+                .map(|t| t.map(|v| rank[v as usize]))
+                .filter(|t| t.iter().all(|&v| v != u32::MAX))
+                .collect();
+            let dropped = cloud.triangles.as_ref().map_or(0, |t| t.len()) - tris.len();
+            progress.start("mesh graph", 1);
+            let (graph, mut diag) = graph::mesh::cotangent_graph(&xyz, &tris);
+            diag.degenerate_triangles += dropped + cloud.degenerate_faces;
+            lap("graph", &mut timings);
+            let geometry = geometry::mesh::estimate(&xyz, &tris, &graph, orient.as_deref());
+            progress.finish();
+            lap("geometry", &mut timings);
+            (graph, geometry, Some(diag), None)
+        }
+        _ => {
+            let index = KnnIndex::build(&xyz);
+            lap("index", &mut timings);
+            let k = config.k;
+            let kg = config.geom_k;
+            let kmax = k.max(kg);
+            let mut knn = vec![u32::MAX; n * k];
+            let mut normals = vec![[0.0f32; 3]; n];
+            let mut curvature = vec![0.0f32; n];
+            let mut variation = vec![0.0f32; n];
+            let mut nearest = vec![0.0f32; n];
+            progress.start("neighbours and geometry", n as u64);
+            index.knn_blocks(&xyz, kmax, |block| {
+                let s = block.start;
+                let e = s + block.len;
+                knn[s * k..e * k]
+                    .par_chunks_mut(k)
+                    .zip(normals[s..e].par_iter_mut())
+                    .zip(curvature[s..e].par_iter_mut())
+                    .zip(variation[s..e].par_iter_mut())
+                    .zip(nearest[s..e].par_iter_mut())
+                    .enumerate()
+                    .with_min_len(512)
+                    .for_each(|(r, ((((row, nrm), curv), var), near))| {
+                        let (idx, d2) = block.row(r);
+                        let take = idx.len().min(k);
+                        row[..take].copy_from_slice(&idx[..take]);
+                        *near = d2.first().map_or(f32::NAN, |d| d.sqrt());
+                        let g = geometry::points::estimate(
+                            &xyz,
+                            s + r,
+                            &idx[..idx.len().min(kg)],
+                            orient.as_ref().map(|o| o[s + r]),
+                        );
+                        *nrm = g.normal;
+                        *curv = g.curvature;
+                        *var = g.surface_variation;
+                    });
+                progress.advance(block.len as u64);
+            });
+            progress.finish();
+            drop(index);
+            lap("neighbours+geometry", &mut timings);
+            let graph = graph::knn::symmetric_union(n, k, &knn);
+            drop(knn);
+            lap("graph", &mut timings);
+            let degenerate = normals.iter().filter(|v| v[0].is_nan()).count();
+            let mut spacing: Vec<f32> = nearest.into_iter().filter(|d| d.is_finite()).collect();
+            let median = if spacing.is_empty() {
+                None
+            } else {
+                let m = spacing.len() / 2;
+                let (_, v, _) = spacing.select_nth_unstable_by(m, f32::total_cmp);
+                Some(*v as f64)
+            };
+            (
+                graph,
+                Geometry {
+                    normals,
+                    curvature,
+                    surface_variation: variation,
+                    area: None,
+                    oriented: orient.is_some(),
+                    degenerate,
+                },
+                None,
+                median,
+            )
+        }
+    };
+    let report = FeaturesReport {
+        input_points: cloud.len(),
+        valid_points: n,
+        invalid_points: cloud.len() - n,
+        graph: graph_report(&graph, mode, mesh_diag),
+        degenerate_neighbourhoods: geometry.degenerate,
+        median_spacing,
+        normal_orientation: match (mode, orient.is_some()) {
+            (_, true) => "input normals",
+            (GraphMode::Mesh, false) => "mesh winding",
+            _ => "unoriented",
+        },
+        timings,
+    };
+    Features {
+        order,
+        xyz,
+        graph,
+        geometry,
+        report,
+    }
+}
+
+fn graph_report(
+    g: &NeighborGraph,
+    mode: GraphMode,
+    mesh: Option<graph::mesh::MeshDiagnostics>,
+) -> GraphReport {
+    let n = g.len();
+    let mut degrees: Vec<usize> = (0..n).map(|i| g.degree(i)).collect();
+    degrees.sort_unstable();
+    GraphReport {
+        kind: if mode == GraphMode::Mesh { "mesh" } else { "knn" },
+        nodes: n,
+        edges: g.edge_count(),
+        degree_min: degrees.first().copied().unwrap_or(0),
+        degree_median: degrees.get(n / 2).copied().unwrap_or(0),
+        degree_mean: if n > 0 {
+            g.targets.len() as f64 / n as f64
+        } else {
+            0.0
+        },
+        degree_max: degrees.last().copied().unwrap_or(0),
+        isolated: degrees.iter().take_while(|&&d| d == 0).count(),
+        mesh,
+    }
+}
+
+/// Maps a per-sorted-point column back to input order; invalid points get NaN.
+pub fn to_input_order(features: &Features, n: usize, value: impl Fn(usize) -> f32 + Sync) -> Vec<f32> {
+    let mut out = vec![f32::NAN; n];
+    for (s, &i) in features.order.iter().enumerate() {
+        out[i as usize] = value(s);
+    }
+    out
+}
+
+/// The columns `features` adds to the output, in input order: `nx ny nz curvature`.
+pub fn feature_columns(features: &Features, n: usize) -> Vec<(String, Column)> {
+    let g = &features.geometry;
+    vec![
+        ("nx".into(), Column::F32(to_input_order(features, n, |s| g.normals[s][0]))),
+        ("ny".into(), Column::F32(to_input_order(features, n, |s| g.normals[s][1]))),
+        ("nz".into(), Column::F32(to_input_order(features, n, |s| g.normals[s][2]))),
+        (
+            "curvature".into(),
+            Column::F32(to_input_order(features, n, |s| g.curvature[s])),
+        ),
+    ]
+}
+
+/// The median distance from each valid point to its nearest other point, in absolute units.
+pub fn median_spacing(cloud: &PointCloud) -> Option<f64> {
+    let order = morton_order(cloud);
+    let xyz: Vec<Vec3> = order.iter().map(|&i| cloud.xyz[i as usize]).collect();
+    let index = KnnIndex::build(&xyz);
+    let mut d = Vec::with_capacity(xyz.len());
+    index.knn_blocks(&xyz, 1, |b| {
+        d.extend((0..b.len).filter_map(|r| b.row(r).1.first().map(|x| x.sqrt())));
+    });
+    if d.is_empty() {
+        return None;
+    }
+    let m = d.len() / 2;
+    let (_, v, _) = d.select_nth_unstable_by(m, f32::total_cmp);
+    Some(*v as f64)
+}
