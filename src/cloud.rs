@@ -138,6 +138,7 @@ impl Column {
 
     /// Value `i` as `f64` (exact for every PLY scalar type).
     #[inline]
+    #[allow(clippy::unnecessary_cast, reason = "the macro casts every type, f64 included")]
     pub fn get_f64(&self, i: usize) -> f64 {
         each_column!(self, v => v[i] as f64)
     }
@@ -222,8 +223,8 @@ pub struct PlyData {
     pub obj_infos: Vec<String>,
     /// All elements in file order.
     pub elements: Vec<Element>,
-    /// Index of the `vertex` element in `elements`.
-    pub vertex: usize,
+    /// Index of the `vertex` element in `elements`, when there is one.
+    pub vertex: Option<usize>,
 }
 
 /// Everything a LAS/LAZ file carried; opaque outside `io::las`.

@@ -49,7 +49,7 @@ impl Error {
     pub fn format(path: impl Into<PathBuf>, reason: impl Into<String>) -> Self {
         Error::Format {
             path: path.into(),
-            reason: reason.into(),
+            reason: one_line(&reason.into()),
         }
     }
 
@@ -60,6 +60,11 @@ impl Error {
             source,
         }
     }
+}
+
+/// Folds a multi-line message (some parsers' errors span lines) into one line.
+pub fn one_line(message: &str) -> String {
+    message.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
 /// The crate's result type.

@@ -21,7 +21,11 @@
 //! ```
 #![warn(missing_docs)]
 #![deny(unsafe_op_in_unsafe_fn)]
+// `!(x > 0.0)` is deliberate throughout: it is true for NaN, which the geometry uses to mean
+// "undefined"; `x <= 0.0` would silently treat NaN as defined.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod cli;
 pub mod cloud;
 pub mod error;
 pub mod geometry;
@@ -29,7 +33,7 @@ pub mod graph;
 pub mod index;
 pub mod io;
 pub mod math;
-pub mod cli;
 pub mod pipeline;
+pub mod synthetic;
 
 pub use error::{Error, Result};

@@ -329,7 +329,11 @@ fn graph_report(
     let mut degrees: Vec<usize> = (0..n).map(|i| g.degree(i)).collect();
     degrees.sort_unstable();
     GraphReport {
-        kind: if mode == GraphMode::Mesh { "mesh" } else { "knn" },
+        kind: if mode == GraphMode::Mesh {
+            "mesh"
+        } else {
+            "knn"
+        },
         nodes: n,
         edges: g.edge_count(),
         degree_min: degrees.first().copied().unwrap_or(0),
@@ -346,7 +350,11 @@ fn graph_report(
 }
 
 /// Maps a per-sorted-point column back to input order; invalid points get NaN.
-pub fn to_input_order(features: &Features, n: usize, value: impl Fn(usize) -> f32 + Sync) -> Vec<f32> {
+pub fn to_input_order(
+    features: &Features,
+    n: usize,
+    value: impl Fn(usize) -> f32 + Sync,
+) -> Vec<f32> {
     let mut out = vec![f32::NAN; n];
     for (s, &i) in features.order.iter().enumerate() {
         out[i as usize] = value(s);
@@ -358,9 +366,18 @@ pub fn to_input_order(features: &Features, n: usize, value: impl Fn(usize) -> f3
 pub fn feature_columns(features: &Features, n: usize) -> Vec<(String, Column)> {
     let g = &features.geometry;
     vec![
-        ("nx".into(), Column::F32(to_input_order(features, n, |s| g.normals[s][0]))),
-        ("ny".into(), Column::F32(to_input_order(features, n, |s| g.normals[s][1]))),
-        ("nz".into(), Column::F32(to_input_order(features, n, |s| g.normals[s][2]))),
+        (
+            "nx".into(),
+            Column::F32(to_input_order(features, n, |s| g.normals[s][0])),
+        ),
+        (
+            "ny".into(),
+            Column::F32(to_input_order(features, n, |s| g.normals[s][1])),
+        ),
+        (
+            "nz".into(),
+            Column::F32(to_input_order(features, n, |s| g.normals[s][2])),
+        ),
         (
             "curvature".into(),
             Column::F32(to_input_order(features, n, |s| g.curvature[s])),

@@ -30,6 +30,8 @@ pub enum Command {
     /// Compute the neighbourhood graph and per-point geometry, and write every input point with
     /// `nx ny nz curvature` added.
     Features(FeaturesArgs),
+    /// Write a seeded synthetic surface (for benchmarks and experiments).
+    Generate(GenerateArgs),
 }
 
 /// `hagg info`.
@@ -81,4 +83,51 @@ pub struct FeaturesArgs {
     /// diagnostics.
     #[arg(long, value_name = "FILE")]
     pub report: Option<PathBuf>,
+}
+
+/// Surfaces `hagg generate` can sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ShapeArg {
+    /// The unit sphere.
+    Sphere,
+    /// The square [-1, 1]² at z = 0.
+    Plane,
+    /// A unit sphere with smooth bumps of height 0.1.
+    BumpySphere,
+}
+
+/// Point orders `hagg generate` can write.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OrderArg {
+    /// Random order: the hard case for k-NN caches (and what scanners' merges often look like).
+    Shuffled,
+    /// Sorted along the Morton curve.
+    Morton,
+}
+
+/// `hagg generate`.
+#[derive(Debug, clap::Args)]
+pub struct GenerateArgs {
+    /// The surface to sample.
+    #[arg(value_enum)]
+    pub shape: ShapeArg,
+    /// Where to write the points (binary PLY: x y z float, and nx ny nz with --normals).
+    #[arg(short, long, value_name = "FILE")]
+    pub output: PathBuf,
+    /// Number of points.
+    #[arg(short, long, default_value_t = 100_000)]
+    pub n: usize,
+    /// Standard deviation of the Gaussian noise along the normal, in units of the shape's size
+    /// (radius 1, or half-width 1 for the plane).
+    #[arg(long, default_value_t = 0.0)]
+    pub noise: f64,
+    /// Random seed: the same seed gives the same file.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Point order in the file.
+    #[arg(long, value_enum, default_value_t = OrderArg::Shuffled)]
+    pub order: OrderArg,
+    /// Also write the exact (noise-free, outward) normals.
+    #[arg(long)]
+    pub normals: bool,
 }

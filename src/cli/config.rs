@@ -14,7 +14,10 @@ pub fn features(args: &FeaturesArgs) -> Result<FeaturesConfig> {
     if args.k < 3 {
         return Err(Error::Parameter {
             name: "--k",
-            reason: format!("{} is too small: a graph needs at least 3 neighbours per point", args.k),
+            reason: format!(
+                "{} is too small: a graph needs at least 3 neighbours per point",
+                args.k
+            ),
         });
     }
     if args.geom_k < 3 {

@@ -9,7 +9,7 @@ use crate::cloud::{PointCloud, Source, Values};
 use crate::pipeline::Progress;
 use crate::{io, pipeline};
 use anyhow::{Context, Result};
-use args::{Cli, Command, FeaturesArgs, InfoArgs};
+use args::{Cli, Command, FeaturesArgs, GenerateArgs, InfoArgs};
 use std::io::Write;
 use std::time::Instant;
 
@@ -27,6 +27,7 @@ pub fn run(cli: Cli) -> Result<()> {
     match &cli.command {
         Command::Info(a) => info(a),
         Command::Features(a) => features(a, cli.quiet),
+        Command::Generate(a) => generate(a),
     }
 }
 
@@ -39,17 +40,18 @@ fn vertex_properties(cloud: &PointCloud) -> Vec<(String, String)> {
         }
     };
     match &cloud.source {
-        Source::Ply(d) => d.elements[d.vertex]
-            .properties
-            .iter()
-            .map(|p| (p.name.clone(), describe(&p.values)))
-            .collect(),
-        Source::Las(d) => io::las::columns(d)
-            .map(|cols| {
-                cols.iter()
-                    .map(|(n, v)| (n.clone(), describe(v)))
+        Source::Ply(d) => d
+            .vertex
+            .map(|v| {
+                d.elements[v]
+                    .properties
+                    .iter()
+                    .map(|p| (p.name.clone(), describe(&p.values)))
                     .collect()
             })
+            .unwrap_or_default(),
+        Source::Las(d) => io::las::columns(d)
+            .map(|cols| cols.iter().map(|(n, v)| (n.clone(), describe(v))).collect())
             .unwrap_or_default(),
     }
 }
@@ -60,7 +62,10 @@ fn info(a: &InfoArgs) -> Result<()> {
     let mut put = |k: &str, v: serde_json::Value| facts.push((k.to_string(), v));
     match &cloud.source {
         Source::Ply(d) => {
-            put("format", format!("ply {:?}", d.encoding).to_lowercase().into());
+            put(
+                "format",
+                format!("ply {:?}", d.encoding).to_lowercase().into(),
+            );
             let others: Vec<String> = d
                 .elements
                 .iter()
@@ -97,7 +102,11 @@ fn info(a: &InfoArgs) -> Result<()> {
     }
     put(
         "origin",
-        format!("{} {} {}", cloud.origin[0], cloud.origin[1], cloud.origin[2]).into(),
+        format!(
+            "{} {} {}",
+            cloud.origin[0], cloud.origin[1], cloud.origin[2]
+        )
+        .into(),
     );
     if let Some(s) = pipeline::median_spacing(&cloud) {
         put("median spacing", s.into());
@@ -148,8 +157,25 @@ fn features(a: &FeaturesArgs, quiet: bool) -> Result<()> {
     let cloud = io::read(&a.input)?;
     let read_seconds = t.elapsed().as_secs_f64();
     bars.finish();
+    if let Source::Ply(d) = &cloud.source {
+        if d.vertex.is_none() {
+            let names: Vec<&str> = d.elements.iter().map(|e| e.name.as_str()).collect();
+            anyhow::bail!(
+                "{}: no 'vertex' element (the file has: {})",
+                a.input.display(),
+                if names.is_empty() {
+                    "no elements".into()
+                } else {
+                    names.join(", ")
+                }
+            );
+        }
+    }
+    if cloud.is_empty() {
+        anyhow::bail!("{}: the file holds no points", a.input.display());
+    }
     if cloud.valid_count() == 0 {
-        anyhow::bail!("{}: no point with finite coordinates", a.input.display());
+        anyhow::bail!("{}: no point has finite coordinates", a.input.display());
     }
     let mode = pipeline::resolve_graph(&cloud, config.graph)?;
     let config = pipeline::FeaturesConfig {
@@ -174,7 +200,11 @@ fn features(a: &FeaturesArgs, quiet: bool) -> Result<()> {
             env!("CARGO_PKG_VERSION"),
             config.k,
             config.geom_k,
-            if mode == pipeline::GraphMode::Mesh { "mesh" } else { "knn" }
+            if mode == pipeline::GraphMode::Mesh {
+                "mesh"
+            } else {
+                "knn"
+            }
         )],
     };
     let summary = io::write_cloud(&a.output, &cloud, &columns, &options)?;
@@ -205,5 +235,28 @@ fn features(a: &FeaturesArgs, quiet: bool) -> Result<()> {
         };
         io::json::write(path, &json)?;
     }
+    Ok(())
+}
+
+fn generate(a: &GenerateArgs) -> Result<()> {
+    use crate::synthetic::{self, Order, Shape};
+    let shape = match a.shape {
+        args::ShapeArg::Sphere => Shape::Sphere,
+        args::ShapeArg::Plane => Shape::Plane,
+        args::ShapeArg::BumpySphere => Shape::BumpySphere,
+    };
+    let order = match a.order {
+        args::OrderArg::Shuffled => Order::Shuffled,
+        args::OrderArg::Morton => Order::Morton,
+    };
+    if !(a.noise >= 0.0 && a.noise.is_finite()) {
+        anyhow::bail!(
+            "invalid parameter --noise: {} must be a finite value >= 0",
+            a.noise
+        );
+    }
+    let sample = synthetic::sample(shape, a.n, a.noise, order, a.seed);
+    let cloud = synthetic::to_cloud(&sample, a.normals);
+    io::write_cloud(&a.output, &cloud, &[], &io::WriteOptions::default())?;
     Ok(())
 }

@@ -84,7 +84,9 @@ mod tests {
     fn matches_nalgebra_on_random_matrices() {
         let mut s = 12345u64;
         let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         };
         for _ in 0..2000 {
@@ -115,7 +117,10 @@ mod tests {
 
     #[test]
     fn diagonal_and_repeated() {
-        assert_eq!(eigenvalues(&[3.0, 0.0, 0.0, 1.0, 0.0, 2.0]), [1.0, 2.0, 3.0]);
+        assert_eq!(
+            eigenvalues(&[3.0, 0.0, 0.0, 1.0, 0.0, 2.0]),
+            [1.0, 2.0, 3.0]
+        );
         // Isotropic: no one-dimensional eigenspace.
         assert!(eigenvector(&[1.0, 0.0, 0.0, 1.0, 0.0, 1.0], 1.0).is_none());
     }

@@ -131,8 +131,8 @@ mod tests {
         ];
         let (g, _) = cotangent_graph(&xyz, &tris);
         let geo = estimate(&xyz, &tris, &g, None);
-        for i in 0..6 {
-            assert!(dot(geo.normals[i], xyz[i]) > 0.99, "normal {i} outward");
+        for (i, p) in xyz.iter().enumerate() {
+            assert!(dot(geo.normals[i], *p) > 0.99, "normal {i} outward");
             assert!(geo.curvature[i] > 0.0, "vertex {i} convex");
         }
         let total: f32 = geo.area.as_ref().unwrap().iter().sum();

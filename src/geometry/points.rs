@@ -106,7 +106,11 @@ pub fn estimate(xyz: &[Vec3], i: usize, nbrs: &[u32], orient: Option<Vec3>) -> P
         + n[2] * n[2] * ss[5]
         + 2.0 * (n[0] * n[1] * ss[1] + n[0] * n[2] * ss[2] + n[1] * n[2] * ss[4]);
     let rho2 = (ss[0] + ss[3] + ss[5] - qn2) / kf;
-    let curvature = if rho2 > 0.0 { 2.0 * delta_n / rho2 } else { 0.0 };
+    let curvature = if rho2 > 0.0 {
+        2.0 * delta_n / rho2
+    } else {
+        0.0
+    };
     PointGeometry {
         normal: [n[0] as f32, n[1] as f32, n[2] as f32],
         curvature: curvature as f32,
@@ -135,16 +139,28 @@ mod tests {
         let nbrs: Vec<u32> = (1..xyz.len() as u32).collect();
         let g = estimate(&xyz, 0, &nbrs, Some([0.0, 0.0, 1.0]));
         assert!((g.normal[2] - 1.0).abs() < 1e-5);
-        assert!((g.curvature - kappa).abs() / kappa < 0.05, "{}", g.curvature);
+        assert!(
+            (g.curvature - kappa).abs() / kappa < 0.05,
+            "{}",
+            g.curvature
+        );
         let flipped = estimate(&xyz, 0, &nbrs, Some([0.0, 0.0, -1.0]));
         assert!((flipped.curvature + g.curvature).abs() < 1e-4);
     }
 
     #[test]
     fn degenerate_neighbourhoods() {
-        let xyz = [[0.0f32; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 0.0]];
+        let xyz = [
+            [0.0f32; 3],
+            [1.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0],
+        ];
         assert!(!estimate(&xyz, 0, &[1], None).is_defined());
         assert!(!estimate(&xyz, 0, &[1, 2], None).is_defined(), "collinear");
-        assert!(!estimate(&xyz, 0, &[3, 3], None).is_defined(), "all duplicates");
+        assert!(
+            !estimate(&xyz, 0, &[3, 3], None).is_defined(),
+            "all duplicates"
+        );
     }
 }

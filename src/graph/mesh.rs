@@ -114,7 +114,12 @@ mod tests {
     #[test]
     fn square_of_two_triangles() {
         // Unit square split along the diagonal 0-2: right angles at 1 and 3, 45° elsewhere.
-        let xyz = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]];
+        let xyz = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+        ];
         let (g, d) = cotangent_graph(&xyz, &[[0, 1, 2], [0, 2, 3]]);
         g.check_invariants().unwrap();
         assert_eq!(d.triangles, 2);

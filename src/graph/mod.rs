@@ -71,7 +71,11 @@ impl NeighborGraph {
                 if j as usize == i {
                     return Err(format!("row {i} holds itself"));
                 }
-                if self.neighbors(j as usize).binary_search(&(i as u32)).is_err() {
+                if self
+                    .neighbors(j as usize)
+                    .binary_search(&(i as u32))
+                    .is_err()
+                {
                     return Err(format!("edge ({i}, {j}) is not mirrored"));
                 }
             }

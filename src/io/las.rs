@@ -31,19 +31,16 @@ pub fn read(path: &Path, compressed: bool) -> Result<(LasData, Vec<[f64; 3]>)> {
             .map_err(|e| {
                 Error::format(
                     path,
-                    format!("truncated or corrupt point data after {read} of {declared} points: {e}"),
+                    format!(
+                        "truncated or corrupt point data after {read} of {declared} points: {e}"
+                    ),
                 )
             })?;
         if n == 0 {
             break;
         }
         records.extend_from_slice(pd.raw_bytes());
-        xyz.extend(
-            pd.x()
-                .zip(pd.y())
-                .zip(pd.z())
-                .map(|((x, y), z)| [x, y, z]),
-        );
+        xyz.extend(pd.x().zip(pd.y()).zip(pd.z()).map(|((x, y), z)| [x, y, z]));
         read += n;
     }
     if read != declared {
@@ -74,7 +71,10 @@ pub fn describe(data: &LasData) -> Vec<(String, String)> {
             "point format".into(),
             format!(
                 "{} ({} bytes per record, {} extra bytes){}",
-                format.to_u8().map(|f| f.to_string()).unwrap_or_else(|_| "?".into()),
+                format
+                    .to_u8()
+                    .map(|f| f.to_string())
+                    .unwrap_or_else(|_| "?".into()),
                 data.record_len,
                 format.extra_bytes,
                 if data.compressed { ", laz" } else { "" }
@@ -96,7 +96,12 @@ pub fn describe(data: &LasData) -> Vec<(String, String)> {
     if h.has_crs_vlrs() {
         out.push((
             "crs".into(),
-            if h.has_wkt_crs() { "wkt" } else { "geotiff keys" }.into(),
+            if h.has_wkt_crs() {
+                "wkt"
+            } else {
+                "geotiff keys"
+            }
+            .into(),
         ));
     }
     out
@@ -115,6 +120,8 @@ struct ExtraDim {
 const EXTRA_BYTES_USER: &str = "LASF_Spec";
 const EXTRA_BYTES_RECORD: u16 = 4;
 const DESCRIPTOR_LEN: usize = 192;
+const LASZIP_USER: &str = "laszip encoded";
+const LASZIP_RECORD: u16 = 22204;
 
 fn extra_bytes_vlr(h: &::las::Header) -> Option<&::las::Vlr> {
     h.all_vlrs()
@@ -363,6 +370,12 @@ pub fn write(
     let mut kept_evlrs = Vec::new();
     let mut old_desc: Option<Vec<u8>> = None;
     for v in builder.vlrs.drain(..) {
+        if v.user_id == LASZIP_USER && v.record_id == LASZIP_RECORD {
+            // The input's LASzip VLR describes the input's records; the las crate adds one for
+            // ours, but would compress with the first it finds (a LAZ → LAZ run with extra
+            // bytes then corrupts points: the compressor and the records disagree on size).
+            continue;
+        }
         if v.user_id == EXTRA_BYTES_USER && v.record_id == EXTRA_BYTES_RECORD {
             old_desc = Some(v.data);
         } else {
@@ -419,8 +432,7 @@ pub fn write(
     builder.evlrs = kept_evlrs;
     let header = builder.into_header().map_err(las_err)?;
     let new_len = data.record_len + add_len;
-    let mut writer =
-        ::las::Writer::new(std::io::BufWriter::new(file), header).map_err(las_err)?;
+    let mut writer = ::las::Writer::new(std::io::BufWriter::new(file), header).map_err(las_err)?;
     let chunk = CHUNK as usize;
     let mut start = 0;
     while start < n {

@@ -70,8 +70,7 @@ pub fn read(path: &Path) -> Result<PointCloud> {
             let compressed = bytes.get(104).is_some_and(|b| b & 0x80 != 0);
             drop(map);
             let (data, abs) = las::read(path, compressed)?;
-            let (origin, xyz, valid) =
-                PointCloud::relative_coordinates(abs.len(), |i| abs[i]);
+            let (origin, xyz, valid) = PointCloud::relative_coordinates(abs.len(), |i| abs[i]);
             Ok(PointCloud {
                 origin,
                 xyz,
@@ -97,17 +96,27 @@ fn scalar<'a>(path: &Path, e: &'a Element, name: &str) -> Result<Option<&'a Colu
 }
 
 fn cloud_from_ply(path: &Path, data: PlyData) -> Result<PointCloud> {
-    let v = &data.elements[data.vertex];
+    let Some(vi) = data.vertex else {
+        // A PLY without vertices (only other elements) is valid: an empty cloud that keeps them.
+        return Ok(PointCloud {
+            origin: [0.0; 3],
+            xyz: Vec::new(),
+            valid: Vec::new(),
+            normals: None,
+            triangles: None,
+            degenerate_faces: 0,
+            source: Source::Ply(data),
+        });
+    };
+    let v = &data.elements[vi];
     let coord = |name: &str| -> Result<&Column> {
-        scalar(path, v, name)?.ok_or_else(|| {
-            Error::format(path, format!("vertex element has no '{name}' property"))
-        })
+        scalar(path, v, name)?
+            .ok_or_else(|| Error::format(path, format!("vertex element has no '{name}' property")))
     };
     let (x, y, z) = (coord("x")?, coord("y")?, coord("z")?);
     let n = v.count;
-    let (origin, xyz, valid) = PointCloud::relative_coordinates(n, |i| {
-        [x.get_f64(i), y.get_f64(i), z.get_f64(i)]
-    });
+    let (origin, xyz, valid) =
+        PointCloud::relative_coordinates(n, |i| [x.get_f64(i), y.get_f64(i), z.get_f64(i)]);
     let normals = match (
         scalar(path, v, "nx")?,
         scalar(path, v, "ny")?,
@@ -115,7 +124,13 @@ fn cloud_from_ply(path: &Path, data: PlyData) -> Result<PointCloud> {
     ) {
         (Some(a), Some(b), Some(c)) => Some(
             (0..n)
-                .map(|i| [a.get_f64(i) as f32, b.get_f64(i) as f32, c.get_f64(i) as f32])
+                .map(|i| {
+                    [
+                        a.get_f64(i) as f32,
+                        b.get_f64(i) as f32,
+                        c.get_f64(i) as f32,
+                    ]
+                })
                 .collect(),
         ),
         _ => None,
@@ -272,60 +287,66 @@ pub fn write_cloud(
             summary.format = if compress { "laz" } else { "las" }.into();
             Ok(())
         } else {
-            let (comments, obj_infos, mut elements): (Vec<String>, Vec<String>, Vec<ply::OutElement>) =
-                match &cloud.source {
-                    Source::Ply(data) => (
-                        data.comments.clone(),
-                        data.obj_infos.clone(),
-                        data.elements
-                            .iter()
-                            .map(|e| ply::OutElement {
-                                name: e.name.clone(),
-                                count: e.count,
-                                properties: e
-                                    .properties
-                                    .iter()
-                                    .map(|p| ply::OutProperty {
-                                        name: p.name.clone(),
-                                        values: Cow::Borrowed(&p.values),
-                                    })
-                                    .collect(),
-                            })
-                            .collect(),
-                    ),
-                    Source::Las(data) => {
-                        let cols = las::columns(data).map_err(|e| {
-                            Error::format(path, format!("cannot decode las records: {e}"))
-                        })?;
-                        let mut info = vec![format!(
-                            "converted from las {} point format {}",
-                            data.header.version(),
-                            data.header.point_format().to_u8().unwrap_or(0)
-                        )];
-                        info.extend(
-                            las::describe(data)
+            let (comments, obj_infos, mut elements): (
+                Vec<String>,
+                Vec<String>,
+                Vec<ply::OutElement>,
+            ) = match &cloud.source {
+                Source::Ply(data) => (
+                    data.comments.clone(),
+                    data.obj_infos.clone(),
+                    data.elements
+                        .iter()
+                        .map(|e| ply::OutElement {
+                            name: e.name.clone(),
+                            count: e.count,
+                            properties: e
+                                .properties
+                                .iter()
+                                .map(|p| ply::OutProperty {
+                                    name: p.name.clone(),
+                                    values: Cow::Borrowed(&p.values),
+                                })
+                                .collect(),
+                        })
+                        .collect(),
+                ),
+                Source::Las(data) => {
+                    let cols = las::columns(data).map_err(|e| {
+                        Error::format(path, format!("cannot decode las records: {e}"))
+                    })?;
+                    let mut info = vec![format!(
+                        "converted from las {} point format {}",
+                        data.header.version(),
+                        data.header.point_format().to_u8().unwrap_or(0)
+                    )];
+                    info.extend(
+                        las::describe(data)
+                            .into_iter()
+                            .filter(|(k, _)| k == "scale" || k == "offset")
+                            .map(|(k, v)| format!("las {k} {v}")),
+                    );
+                    (
+                        info,
+                        Vec::new(),
+                        vec![ply::OutElement {
+                            name: "vertex".into(),
+                            count: cloud.len(),
+                            properties: cols
                                 .into_iter()
-                                .filter(|(k, _)| k == "scale" || k == "offset")
-                                .map(|(k, v)| format!("las {k} {v}")),
-                        );
-                        (
-                            info,
-                            Vec::new(),
-                            vec![ply::OutElement {
-                                name: "vertex".into(),
-                                count: cloud.len(),
-                                properties: cols
-                                    .into_iter()
-                                    .map(|(name, values)| ply::OutProperty {
-                                        name,
-                                        values: Cow::Owned(values),
-                                    })
-                                    .collect(),
-                            }],
-                        )
-                    }
-                };
-            let vi = elements.iter().position(|e| e.name == "vertex").unwrap_or(0);
+                                .map(|(name, values)| ply::OutProperty {
+                                    name,
+                                    values: Cow::Owned(values),
+                                })
+                                .collect(),
+                        }],
+                    )
+                }
+            };
+            let vi = elements
+                .iter()
+                .position(|e| e.name == "vertex")
+                .unwrap_or(0);
             let vertex = &mut elements[vi];
             let names: Vec<String> = vertex.properties.iter().map(|p| p.name.clone()).collect();
             for p in vertex.properties.iter_mut() {
@@ -350,7 +371,12 @@ pub fn write_cloud(
             ply::write(&mut w, options.ascii, &all_comments, &obj_infos, &elements)
                 .and_then(|_| std::io::Write::flush(&mut w))
                 .map_err(|e| Error::io(path, e))?;
-            summary.format = if options.ascii { "ply ascii" } else { "ply binary_little_endian" }.into();
+            summary.format = if options.ascii {
+                "ply ascii"
+            } else {
+                "ply binary_little_endian"
+            }
+            .into();
             Ok(())
         }
     })?;
@@ -359,10 +385,7 @@ pub fn write_cloud(
 
 /// Runs `write` on a temporary file beside `path`, then renames it over `path`; on failure the
 /// temporary file is removed and `path` is left as it was.
-pub fn atomic_write(
-    path: &Path,
-    write: impl FnOnce(std::fs::File) -> Result<()>,
-) -> Result<()> {
+pub fn atomic_write(path: &Path, write: impl FnOnce(std::fs::File) -> Result<()>) -> Result<()> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -373,7 +396,8 @@ pub fn atomic_write(
         .unwrap_or_else(|| "out".into());
     let tmp = dir.join(format!(".{name}.hagg-{}.tmp", std::process::id()));
     let file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-    let result = write(file).and_then(|_| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
+    let result =
+        write(file).and_then(|_| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }

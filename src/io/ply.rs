@@ -72,10 +72,7 @@ pub fn read(path: &Path, bytes: &[u8]) -> Result<PlyData> {
         };
         elements.push(element);
     }
-    let vertex = elements
-        .iter()
-        .position(|e| e.name == "vertex")
-        .ok_or_else(|| Error::format(path, "ply file has no 'vertex' element"))?;
+    let vertex = elements.iter().position(|e| e.name == "vertex");
     Ok(PlyData {
         encoding,
         comments: header.comments.clone(),
@@ -100,7 +97,10 @@ fn read_fixed_le(path: &Path, def: &rply::ElementDef, bytes: &[u8]) -> Result<(E
     let need = stride.checked_mul(def.count).ok_or_else(|| {
         Error::format(
             path,
-            format!("element '{}' declares {} items: too many", def.name, def.count),
+            format!(
+                "element '{}' declares {} items: too many",
+                def.name, def.count
+            ),
         )
     })?;
     if need > bytes.len() {

@@ -1,0 +1,189 @@
+//! The binary on bad input: one clear line naming the file and the reason, a non-zero exit code,
+//! never a panic, and never a touched input.
+
+use super::common::{run, sample, tempdir};
+
+fn fails_with(args: &[&dyn AsRef<std::ffi::OsStr>], needles: &[&str]) {
+    let (code, _, err) = run(args);
+    assert_ne!(code, 0, "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(err.starts_with("hagg: error: "), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    for n in needles {
+        assert!(err.contains(n), "{err:?} lacks {n:?}");
+    }
+}
+
+#[test]
+fn bad_inputs_get_one_clear_line() {
+    let dir = tempdir("bad");
+    let out = dir.join("out.ply");
+    fails_with(
+        &[&"features", &dir.join("missing.ply"), &"-o", &out],
+        &["missing.ply", "No such file"],
+    );
+    let txt = dir.join("notes.txt");
+    std::fs::write(&txt, "hello world\n").unwrap();
+    fails_with(
+        &[&"features", &txt, &"-o", &out],
+        &["notes.txt", "unknown format"],
+    );
+    let empty = dir.join("empty.ply");
+    std::fs::write(&empty, "").unwrap();
+    fails_with(&[&"features", &empty, &"-o", &out], &["empty.ply", "empty"]);
+
+    // Truncated binary data: the header promises more vertices than the file holds.
+    let bytes = std::fs::read(sample("b9_training.ply")).unwrap();
+    let cut = dir.join("cut.ply");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    fails_with(
+        &[&"features", &cut, &"-o", &out],
+        &["cut.ply", "truncated", "22300"],
+    );
+
+    // A header that lies about the count (ascii).
+    let lies = dir.join("lies.ply");
+    std::fs::write(
+        &lies,
+        "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n",
+    )
+    .unwrap();
+    fails_with(&[&"features", &lies, &"-o", &out], &["lies.ply", "vertex"]);
+
+    // Faces referencing vertices that do not exist.
+    let faces = dir.join("faces.ply");
+    std::fs::write(
+        &faces,
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n",
+    )
+    .unwrap();
+    fails_with(
+        &[&"features", &faces, &"-o", &out],
+        &["faces.ply", "face 0 references vertex 7"],
+    );
+
+    // An unsupported property type.
+    let weird = dir.join("weird.ply");
+    std::fs::write(
+        &weird,
+        "ply\nformat ascii 1.0\nelement vertex 1\nproperty float128 x\nend_header\n0\n",
+    )
+    .unwrap();
+    fails_with(&[&"info", &weird], &["weird.ply"]);
+
+    // A LAS header that promises more points than there are.
+    let las = std::fs::read(super::common::conformance("las/simple.las")).unwrap();
+    let short = dir.join("short.las");
+    std::fs::write(&short, &las[..las.len() - 500]).unwrap();
+    fails_with(&[&"features", &short, &"-o", &out], &["short.las"]);
+    assert!(!out.exists(), "no output is left behind by a failed run");
+}
+
+#[test]
+fn parameters_are_checked() {
+    let dir = tempdir("params");
+    let input = sample("b9_training.ply");
+    let out = dir.join("o.ply");
+    fails_with(
+        &[&"features", &input, &"-o", &out, &"--k", &"2"],
+        &["--k", "2"],
+    );
+    fails_with(
+        &[&"features", &input, &"-o", &out, &"--geom-k", &"1"],
+        &["--geom-k"],
+    );
+    fails_with(
+        &[&"features", &input, &"-o", &out, &"--graph", &"mesh"],
+        &["--graph", "faces"],
+    );
+    let from_ply = dir.join("o.las");
+    fails_with(&[&"features", &input, &"-o", &from_ply], &["las", "ply"]);
+}
+
+#[test]
+fn the_input_is_never_overwritten() {
+    let dir = tempdir("overwrite");
+    let input = dir.join("in.ply");
+    std::fs::copy(sample("b9_training.ply"), &input).unwrap();
+    let before = std::fs::read(&input).unwrap();
+    fails_with(&[&"features", &input, &"-o", &input], &["input"]);
+    let same = dir.join(".").join("in.ply");
+    fails_with(&[&"features", &input, &"-o", &same], &["input"]);
+    assert_eq!(std::fs::read(&input).unwrap(), before);
+}
+
+#[test]
+fn output_is_byte_identical_for_one_and_two_threads() {
+    let dir = tempdir("threads");
+    let input = sample("armadillo.ply");
+    let (a, b) = (dir.join("a.ply"), dir.join("b.ply"));
+    for (t, out) in [("1", &a), ("2", &b)] {
+        let (code, _, err) = run(&[
+            &"features",
+            &input,
+            &"-o",
+            out,
+            &"--graph",
+            &"knn",
+            &"--threads",
+            &t,
+            &"-q",
+        ]);
+        assert_eq!(code, 0, "{err}");
+    }
+    assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+}
+
+#[test]
+fn info_describes_a_file() {
+    let (code, out, err) = run(&[&"info", &sample("autzen_trim.laz")]);
+    assert_eq!(code, 0, "{err}");
+    for needle in [
+        "laz",
+        "110000",
+        "point format    3",
+        "classification",
+        "median spacing",
+        "crs",
+    ] {
+        assert!(out.contains(needle), "{out} lacks {needle}");
+    }
+    let (code, out, _) = run(&[&"info", &sample("b9_training.ply"), &"--json"]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["points"], 22300);
+}
+
+#[test]
+fn report_has_counts_graph_and_timings() {
+    let dir = tempdir("report");
+    let out = dir.join("o.ply");
+    let report = dir.join("r.json");
+    let (code, _, err) = run(&[
+        &"features",
+        &sample("b9_training.ply"),
+        &"-o",
+        &out,
+        &"--k",
+        &"16",
+        &"--report",
+        &report,
+        &"-q",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(v["input_points"], 22300);
+    assert_eq!(v["parameters"]["k"], 16);
+    assert!(v["graph"]["edges"].as_u64().unwrap() > 22300 * 8);
+    assert!(v["graph"]["degree_min"].as_u64().unwrap() >= 16);
+    assert!(v["timings"].as_array().unwrap().len() >= 4);
+    assert!(v["peak_rss_bytes"].as_u64().unwrap() > 0);
+    // The PLY records how it was made.
+    let text = std::fs::read(&out).unwrap();
+    let head = String::from_utf8_lossy(&text[..2000]);
+    assert!(
+        head.contains("comment hagg") && head.contains("k=16"),
+        "{head}"
+    );
+}

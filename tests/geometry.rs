@@ -1,0 +1,140 @@
+//! Acceptance of the geometry estimators on surfaces with known answers (ALGORITHM.md §10 test 4).
+
+use hagg::geometry::edge_convexity;
+use hagg::pipeline::{features, FeaturesConfig, GraphMode, NoProgress};
+use hagg::synthetic::{sample, to_cloud, Order, Shape};
+
+fn config(k: usize, geom_k: usize) -> FeaturesConfig {
+    FeaturesConfig {
+        k,
+        geom_k,
+        graph: GraphMode::Knn,
+    }
+}
+
+/// Absolute |H|·R and normal errors (degrees) on the unit sphere, sorted order.
+fn sphere_stats(
+    geom_k: usize,
+    with_normals: bool,
+) -> (Vec<f64>, Vec<f64>, f64, hagg::pipeline::Features) {
+    let s = sample(Shape::Sphere, 100_000, 0.0, Order::Shuffled, 11);
+    let cloud = to_cloud(&s, with_normals);
+    let f = features(&cloud, &config(20, geom_k), &NoProgress);
+    let mut h = Vec::new();
+    let mut err = Vec::new();
+    let mut convex = 0usize;
+    for (sorted, &i) in f.order.iter().enumerate() {
+        let truth = s.normals[i as usize];
+        let n = f.geometry.normals[sorted];
+        let c = (n[0] as f64 * truth[0] + n[1] as f64 * truth[1] + n[2] as f64 * truth[2]).abs();
+        err.push(c.min(1.0).acos().to_degrees());
+        h.push(f.geometry.curvature[sorted].abs() as f64);
+        convex += f.geometry.convex(sorted) as usize;
+    }
+    (h, err, convex as f64 / f.order.len() as f64, f)
+}
+
+#[test]
+fn sphere_curvature_and_normals() {
+    for geom_k in [20, 40] {
+        let (h, err, convex, _) = sphere_stats(geom_k, true);
+        let m = super::common::median(&h);
+        assert!(
+            (0.9..=1.1).contains(&m),
+            "geom_k {geom_k}: median |H|R = {m}"
+        );
+        let p95 = super::common::quantile(&err, 0.95);
+        assert!(
+            p95 < 1.0,
+            "geom_k {geom_k}: 95th percentile normal error {p95}°"
+        );
+        assert!(
+            convex >= 0.99,
+            "geom_k {geom_k}: {convex} convex with outward normals"
+        );
+    }
+}
+
+#[test]
+fn inside_out_sphere_is_concave() {
+    let mut s = sample(Shape::Sphere, 20_000, 0.0, Order::Shuffled, 5);
+    for n in &mut s.normals {
+        *n = [-n[0], -n[1], -n[2]];
+    }
+    let f = features(&to_cloud(&s, true), &config(20, 40), &NoProgress);
+    let concave = (0..f.order.len())
+        .filter(|&i| !f.geometry.convex(i))
+        .count();
+    assert!(concave as f64 >= 0.99 * f.order.len() as f64, "{concave}");
+}
+
+#[test]
+fn orientation_free_convexity_on_unoriented_sphere() {
+    let (_, _, _, f) = sphere_stats(40, false);
+    assert_eq!(f.report.normal_orientation, "unoriented");
+    let g = &f.geometry;
+    let (mut same, mut total) = (0usize, 0usize);
+    for i in 0..f.graph.len() {
+        for &j in f.graph.neighbors(i) {
+            let j = j as usize;
+            let (s, _) = edge_convexity(g.normals[i], g.curvature[i], g.normals[j], g.curvature[j]);
+            same += s as usize;
+            total += 1;
+        }
+    }
+    assert!(
+        same as f64 >= 0.99 * total as f64,
+        "{same} of {total} edges same-convexity"
+    );
+}
+
+#[test]
+fn plane_has_no_curvature() {
+    let s = sample(Shape::Plane, 50_000, 0.0, Order::Shuffled, 3);
+    let f = features(&to_cloud(&s, false), &config(20, 40), &NoProgress);
+    let diag = 8f64.sqrt();
+    let h: Vec<f64> = f
+        .geometry
+        .curvature
+        .iter()
+        .map(|&c| c.abs() as f64 * diag)
+        .collect();
+    let m = super::common::median(&h);
+    assert!(m < 0.05, "median |H|·diag = {m}");
+    let tilted = f
+        .geometry
+        .normals
+        .iter()
+        .filter(|n| n[2].abs() < 0.9999)
+        .count();
+    assert!(
+        tilted < f.order.len() / 100,
+        "{tilted} normals off the plane's"
+    );
+}
+
+#[test]
+fn noisy_sphere_is_reported_at_both_neighbourhoods() {
+    // Noise σ = 0.1 × mean spacing (≈ 0.011 at 100k points on the unit sphere). Not an
+    // acceptance bound: point-level noise dominates H here (2σ/ρ̄² ≈ 1.4 at k_geom 40), which is
+    // ALGORITHM.md §13's open problem; this guards that the larger neighbourhood stays the more
+    // robust one (§10.4 asks for the noisy case to be reported at k_geom too).
+    let s = sample(Shape::Sphere, 100_000, 0.0011, Order::Shuffled, 9);
+    let cloud = to_cloud(&s, true);
+    let med = |geom_k| {
+        let f = features(&cloud, &config(20, geom_k), &NoProgress);
+        let h: Vec<f64> = f
+            .geometry
+            .curvature
+            .iter()
+            .map(|&c| c.abs() as f64)
+            .collect();
+        super::common::median(&h)
+    };
+    let (m20, m40) = (med(20), med(40));
+    eprintln!("noisy sphere, median |H|·R: k_geom 20 → {m20:.3}, 40 → {m40:.3}");
+    assert!(
+        (m40 - 1.0).abs() < (m20 - 1.0).abs(),
+        "k_geom 20: {m20}, 40: {m40}"
+    );
+}

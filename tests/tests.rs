@@ -1,0 +1,9 @@
+//! hagg's integration tests: one binary, one module per boundary.
+
+mod common;
+
+mod cli;
+mod conformance;
+mod geometry;
+mod graph;
+mod io_roundtrip;
