@@ -138,7 +138,10 @@ impl Column {
 
     /// Value `i` as `f64` (exact for every PLY scalar type).
     #[inline]
-    #[allow(clippy::unnecessary_cast, reason = "the macro casts every type, f64 included")]
+    #[allow(
+        clippy::unnecessary_cast,
+        reason = "the macro casts every type, f64 included"
+    )]
     pub fn get_f64(&self, i: usize) -> f64 {
         each_column!(self, v => v[i] as f64)
     }

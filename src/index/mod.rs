@@ -13,13 +13,16 @@
 
 pub mod brute_force;
 
-use crate::math::Vec3;
+use crate::math::{dist2, Vec3};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 use std::num::NonZeroUsize;
 
 /// Points per query block.
 pub const BLOCK: usize = 1 << 16;
+
+/// Consecutive points one worker queries in order, reusing the previous radius as a bound.
+const RUN: usize = 256;
 
 /// A spatial index over a fixed set of points.
 pub struct KnnIndex {
@@ -99,38 +102,65 @@ impl KnnIndex {
             block.count.clear();
             block.count.resize(len, 0);
             if let (Some(tree), Some(want)) = (&self.tree, NonZeroUsize::new(want)) {
+                let width = k.max(1);
                 block
                     .idx
-                    .par_chunks_mut(k.max(1))
-                    .zip(block.dist2.par_chunks_mut(k.max(1)))
-                    .zip(block.count.par_iter_mut())
+                    .par_chunks_mut(width * RUN)
+                    .zip(block.dist2.par_chunks_mut(width * RUN))
+                    .zip(block.count.par_chunks_mut(RUN))
                     .enumerate()
-                    .with_min_len(256)
-                    .for_each_init(
-                        || tree.create_scratch::<SquaredEuclidean<f32>>(),
-                        |scratch, (r, ((idx, dist2), count))| {
-                            let i = start + r;
-                            let found = tree
-                                .query(&points[i])
-                                .nearest_n::<SquaredEuclidean<f32>>(want)
-                                .with_scratch(scratch)
-                                .execute();
-                            let mut c = 0;
+                    .for_each(|(c, ((idx, sq), count))| {
+                        let mut scratch = tree.create_scratch::<SquaredEuclidean<f32>>();
+                        // The previous point's k + 1 results (itself included).
+                        let mut prev: Vec<(f32, u32)> = Vec::with_capacity(want.get());
+                        let mut found: Vec<(f32, u32)> = Vec::with_capacity(want.get());
+                        for (r, count) in count.iter_mut().enumerate() {
+                            let i = start + c * RUN + r;
+                            let p = points[i];
+                            // Points are in Morton order, so consecutive points are close: the
+                            // previous point's k + 1 results are k + 1 points whose farthest
+                            // from p bounds p's (k + 1)-th nearest. A bounded search prunes from
+                            // its first descent.
+                            let query = tree.query(&p).nearest_n::<SquaredEuclidean<f32>>(want);
+                            let result = if prev.len() == want.get() {
+                                let mut bound = 0.0f32;
+                                for &(_, j) in &prev {
+                                    bound = bound.max(dist2(p, points[j as usize]));
+                                }
+                                // Widen by a few ulps so rounding can never cut the (k+1)-th.
+                                let bound = bound * (1.0 + 1e-5) + f32::MIN_POSITIVE;
+                                query
+                                    .within::<SquaredEuclidean<f32>>(bound)
+                                    .with_scratch(&mut scratch)
+                                    .execute()
+                            } else {
+                                query.with_scratch(&mut scratch).execute()
+                            };
+                            found.clear();
+                            found.extend(result.into_iter().map(|item| (item.distance, item.item)));
+                            // Nearest first, ties by index: deterministic whatever the tree's
+                            // traversal order.
+                            found.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                            prev.clear();
+                            prev.extend_from_slice(&found);
+                            let row_idx = &mut idx[r * width..(r + 1) * width];
+                            let row_d = &mut sq[r * width..(r + 1) * width];
+                            let mut n = 0;
                             let mut skipped_self = false;
-                            for item in &found {
-                                if !skipped_self && item.item as usize == i {
+                            for &(d, j) in &found {
+                                if !skipped_self && j as usize == i {
                                     skipped_self = true;
                                     continue;
                                 }
-                                if c < k {
-                                    idx[c] = item.item;
-                                    dist2[c] = item.distance;
-                                    c += 1;
+                                if n < k {
+                                    row_idx[n] = j;
+                                    row_d[n] = d;
+                                    n += 1;
                                 }
                             }
-                            *count = c as u32;
-                        },
-                    );
+                            *count = n as u32;
+                        }
+                    });
             }
             consume(&block);
             start += len;

@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# End-to-end benchmark of `hagg features`: generates a noisy 1M-point surface (a bumpy sphere,
+# noise 0.1% of its radius, seed 1) in shuffled and in Morton order, runs it REPEAT times (default
+# 3), and prints per stage the median seconds and points/s, plus the process's peak RSS.
+#
+#   scripts/bench.sh            # 1M points
+#   N=4000000 scripts/bench.sh  # another size
+#   PEERS=/path/to/venv scripts/bench.sh   # also time Open3D estimate_normals (k=20) on the same files
+set -euo pipefail
+cd "$(dirname "$0")/.."
+N=${N:-1000000}
+REPEAT=${REPEAT:-3}
+OUT=${OUT:-bench-out}
+mkdir -p "$OUT"
+cargo build --release --quiet
+HAGG=target/release/hagg
+echo "machine: $(nproc) cores, $(awk '/MemTotal/ {printf "%.0f GiB", $2/1048576}' /proc/meminfo), $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
+for order in shuffled morton; do
+  in="$OUT/bumpy-$N-$order.ply"
+  [ -f "$in" ] || $HAGG generate bumpy-sphere -n "$N" --noise 0.001 --seed 1 --order "$order" -o "$in"
+  for r in $(seq 1 "$REPEAT"); do
+    $HAGG features "$in" -o "$OUT/out.ply" --report "$OUT/report-$order-$r.json" -q
+  done
+  python3 - "$OUT" "$order" "$REPEAT" "$N" <<'PY'
+import json, statistics, sys
+out, order, repeat, n = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+reports = [json.load(open(f"{out}/report-{order}-{r}.json")) for r in range(1, repeat + 1)]
+stages = [t["stage"] for t in reports[0]["timings"]]
+print(f"\n{n} points, {order} order, k=20, geom_k=40, {reports[0]['threads']} threads, median of {repeat}")
+print(f"  {'stage':<22}{'seconds':>10}{'points/s':>14}")
+for s in stages + ["total"]:
+    if s == "total":
+        v = statistics.median(r["total_seconds"] for r in reports)
+    else:
+        v = statistics.median(next(t["seconds"] for t in r["timings"] if t["stage"] == s) for r in reports)
+    print(f"  {s:<22}{v:>10.3f}{n / v if v > 0 else float('inf'):>14,.0f}")
+rss = max(r["peak_rss_bytes"] for r in reports)
+print(f"  peak RSS {rss / 1e6:.0f} MB ({rss / n:.0f} bytes/point)")
+PY
+  if [ -n "${PEERS:-}" ]; then
+    "$PEERS/bin/python" - "$in" <<'PY'
+import statistics, sys, time
+import open3d as o3d
+pc = o3d.io.read_point_cloud(sys.argv[1])
+times = []
+for _ in range(3):
+    q = o3d.geometry.PointCloud(pc)
+    t = time.perf_counter(); q.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(20)); times.append(time.perf_counter() - t)
+print(f"  Open3D estimate_normals k=20 (computation only): {statistics.median(times):.3f} s")
+PY
+  fi
+done
