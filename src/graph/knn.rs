@@ -11,56 +11,43 @@ use rayon::prelude::*;
 /// - `knn`: `n * k` neighbour indices, self already removed, `u32::MAX` for missing entries.
 ///
 /// # Complexity
-/// O(N k²) to find the one-sided edges (k is small), O(N k) memory beyond the output.
-/// Deterministic: rows are sorted.
+/// O(N k²) to find the one-sided edges (k is small), a parallel sort of those, O(N k) memory
+/// beyond the output. Deterministic: rows are sorted.
 pub fn symmetric_union(n: usize, k: usize, knn: &[u32]) -> NeighborGraph {
-    let row = |i: usize| -> &[u32] {
-        let r = &knn[i * k..(i + 1) * k];
-        let c = r.iter().position(|&j| j == u32::MAX).unwrap_or(k);
-        &r[..c]
-    };
-    // one_sided[j * k + t]: the edge j → knn(j)[t] = i is not listed by i, so i must gain j.
-    let mut one_sided = vec![false; n * k];
-    one_sided
-        .par_chunks_mut(k.max(1))
-        .enumerate()
+    let lens: Vec<u8> = (0..n)
+        .into_par_iter()
         .with_min_len(1 << 12)
-        .for_each(|(j, flags)| {
-            for (t, &i) in row(j).iter().enumerate() {
-                flags[t] = !row(i as usize).contains(&(j as u32));
-            }
-        });
-    let mut extra = vec![0u32; n];
-    for j in 0..n {
-        for (t, &i) in row(j).iter().enumerate() {
-            extra[i as usize] += one_sided[j * k + t] as u32;
-        }
-    }
+        .map(|i| {
+            let r = &knn[i * k..(i + 1) * k];
+            r.iter().position(|&j| j == u32::MAX).unwrap_or(k) as u8
+        })
+        .collect();
+    let row = |i: usize| -> &[u32] { &knn[i * k..i * k + lens[i] as usize] };
+    // The one-sided edges j → i (i does not list j), as sorted keys (i << 32 | j): row i gains j.
+    let mut gained: Vec<u64> = (0..n)
+        .into_par_iter()
+        .with_min_len(1 << 12)
+        .flat_map_iter(|j| {
+            row(j)
+                .iter()
+                .filter(move |&&i| !row(i as usize).contains(&(j as u32)))
+                .map(move |&i| (i as u64) << 32 | j as u64)
+        })
+        .collect();
+    gained.par_sort_unstable();
+    // Row i's gained neighbours are gained[start[i]..start[i + 1]].
+    let start: Vec<usize> = (0..n + 1)
+        .into_par_iter()
+        .with_min_len(1 << 12)
+        .map(|i| gained.partition_point(|&key| key < (i as u64) << 32))
+        .collect();
     let mut offsets = Vec::with_capacity(n + 1);
     offsets.push(0usize);
     for i in 0..n {
-        let next = offsets[i] + row(i).len() + extra[i] as usize;
+        let next = offsets[i] + lens[i] as usize + (start[i + 1] - start[i]);
         offsets.push(next);
     }
-    drop(extra);
-    let total = offsets[n];
-    let mut targets = vec![0u32; total];
-    // Own lists first, then the extras in ascending j (a sequential pass: deterministic).
-    let mut fill: Vec<usize> = (0..n).map(|i| offsets[i] + row(i).len()).collect();
-    for i in 0..n {
-        let r = row(i);
-        targets[offsets[i]..offsets[i] + r.len()].copy_from_slice(r);
-    }
-    for j in 0..n {
-        for (t, &i) in row(j).iter().enumerate() {
-            if one_sided[j * k + t] {
-                let i = i as usize;
-                targets[fill[i]] = j as u32;
-                fill[i] += 1;
-            }
-        }
-    }
-    drop(fill);
+    let mut targets = vec![0u32; offsets[n]];
     let mut rows: Vec<&mut [u32]> = Vec::with_capacity(n);
     let mut rest: &mut [u32] = &mut targets;
     for i in 0..n {
@@ -68,10 +55,19 @@ pub fn symmetric_union(n: usize, k: usize, knn: &[u32]) -> NeighborGraph {
         rows.push(a);
         rest = b;
     }
-    // Duplicate entries in one k-NN row cannot occur, so sorting alone makes rows canonical.
+    // Each row: its own list, then what it gained; sorted, so the result is canonical (a k-NN
+    // row holds no duplicate, and a gained j is by construction not in the own list).
     rows.par_iter_mut()
+        .enumerate()
         .with_min_len(1 << 12)
-        .for_each(|r| r.sort_unstable());
+        .for_each(|(i, out)| {
+            let own = row(i);
+            out[..own.len()].copy_from_slice(own);
+            for (o, &key) in out[own.len()..].iter_mut().zip(&gained[start[i]..start[i + 1]]) {
+                *o = key as u32;
+            }
+            out.sort_unstable();
+        });
     drop(rows);
     NeighborGraph {
         offsets,

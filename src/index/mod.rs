@@ -13,7 +13,7 @@
 
 pub mod brute_force;
 
-use crate::math::{dist2, Vec3};
+use crate::math::Vec3;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 use std::num::NonZeroUsize;
@@ -23,6 +23,12 @@ pub const BLOCK: usize = 1 << 16;
 
 /// Consecutive points one worker queries in order, reusing the previous radius as a bound.
 const RUN: usize = 256;
+
+/// The radius tried first, relative to the previous point's (k + 1)-th distance.
+const RADIUS_MARGIN: f32 = 1.15;
+
+/// Radius searches tried before falling back to a k-NN search.
+const RADIUS_TRIES: usize = 3;
 
 /// A spatial index over a fixed set of points.
 pub struct KnnIndex {
@@ -111,43 +117,71 @@ impl KnnIndex {
                     .enumerate()
                     .for_each(|(c, ((idx, sq), count))| {
                         let mut scratch = tree.create_scratch::<SquaredEuclidean<f32>>();
-                        // The previous point's k + 1 results (itself included).
-                        let mut prev: Vec<(f32, u32)> = Vec::with_capacity(want.get());
-                        let mut found: Vec<(f32, u32)> = Vec::with_capacity(want.get());
+                        let want = want.get();
+                        // (squared distance bits << 32 | index): distances are ≥ 0, so their bits order as
+                        // integers do, and one u64 comparison orders by distance, then index.
+                        let mut found: Vec<u64> = Vec::with_capacity(4 * want);
+                        let key = |d: f32, j: u32| (d.to_bits() as u64) << 32 | j as u64;
+                        // The previous point's distance to its (k + 1)-th nearest (itself
+                        // included): points are in Morton order, so it predicts this one's.
+                        let mut predicted: Option<f32> = None;
                         for (r, count) in count.iter_mut().enumerate() {
                             let i = start + c * RUN + r;
                             let p = points[i];
-                            // Points are in Morton order, so consecutive points are close: the
-                            // previous point's k + 1 results are k + 1 points whose farthest
-                            // from p bounds p's (k + 1)-th nearest. A bounded search prunes from
-                            // its first descent.
-                            let query = tree.query(&p).nearest_n::<SquaredEuclidean<f32>>(want);
-                            let result = if prev.len() == want.get() {
-                                let mut bound = 0.0f32;
-                                for &(_, j) in &prev {
-                                    bound = bound.max(dist2(p, points[j as usize]));
-                                }
-                                // Widen by a few ulps so rounding can never cut the (k+1)-th.
-                                let bound = bound * (1.0 + 1e-5) + f32::MIN_POSITIVE;
-                                query
-                                    .within::<SquaredEuclidean<f32>>(bound)
-                                    .with_scratch(&mut scratch)
-                                    .execute()
-                            } else {
-                                query.with_scratch(&mut scratch).execute()
-                            };
                             found.clear();
-                            found.extend(result.into_iter().map(|item| (item.distance, item.item)));
+                            // A radius search is several times cheaper in kiddo than a k-NN
+                            // search at k ≈ 40. It is exact whenever it returns at least k + 1
+                            // points: everything outside the radius is farther than all of them.
+                            let mut radius = predicted.map(|d| d * RADIUS_MARGIN);
+                            for _ in 0..RADIUS_TRIES {
+                                let Some(rad) = radius else { break };
+                                found.clear();
+                                tree.query(&p)
+                                    .within::<SquaredEuclidean<f32>>(rad * rad)
+                                    .unsorted()
+                                    .with_scratch(&mut scratch)
+                                    .visit(|item| found.push(key(item.distance, item.item)));
+                                if found.len() >= want {
+                                    break;
+                                }
+                                // On a surface the count grows with the radius squared.
+                                let grow = if found.is_empty() {
+                                    2.0
+                                } else {
+                                    (want as f32 / found.len() as f32).sqrt() * RADIUS_MARGIN
+                                };
+                                radius = Some(rad * grow.max(1.25));
+                            }
+                            if found.len() < want {
+                                found.clear();
+                                found.extend(
+                                    tree.query(&p)
+                                        .nearest_n::<SquaredEuclidean<f32>>(
+                                            NonZeroUsize::new(want).unwrap_or(NonZeroUsize::MIN),
+                                        )
+                                        .with_scratch(&mut scratch)
+                                        .execute()
+                                        .into_iter()
+                                        .map(|item| key(item.distance, item.item)),
+                                );
+                            }
                             // Nearest first, ties by index: deterministic whatever the tree's
                             // traversal order.
-                            found.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-                            prev.clear();
-                            prev.extend_from_slice(&found);
+                            if found.len() > want {
+                                found.select_nth_unstable(want - 1);
+                                found.truncate(want);
+                            }
+                            found.sort_unstable();
+                            predicted = found
+                                .last()
+                                .map(|&f| f32::from_bits((f >> 32) as u32).sqrt())
+                                .filter(|d| *d > 0.0);
                             let row_idx = &mut idx[r * width..(r + 1) * width];
                             let row_d = &mut sq[r * width..(r + 1) * width];
                             let mut n = 0;
                             let mut skipped_self = false;
-                            for &(d, j) in &found {
+                            for &f in &found {
+                                let (d, j) = (f32::from_bits((f >> 32) as u32), f as u32);
                                 if !skipped_self && j as usize == i {
                                     skipped_self = true;
                                     continue;
