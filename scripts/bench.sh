@@ -6,6 +6,8 @@
 #   scripts/bench.sh            # 1M points
 #   N=4000000 scripts/bench.sh  # another size
 #   PEERS=/path/to/venv scripts/bench.sh   # also time Open3D estimate_normals (k=20) on the same files
+#   PCL=/path/to/pcl_seg scripts/bench.sh  # also time PCL NormalEstimationOMP (k=20), built from
+#                                          # shared/peers/pcl (see shared/PEERS.md)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 N=${N:-1000000}
@@ -37,6 +39,11 @@ for s in stages + ["total"]:
 rss = max(r["peak_rss_bytes"] for r in reports)
 print(f"  peak RSS {rss / 1e6:.0f} MB ({rss / n:.0f} bytes/point)")
 PY
+  if [ -n "${PCL:-}" ]; then
+    for r in $(seq 1 "$REPEAT"); do
+      "$PCL" "$in" "$OUT/pcl" --modes normals --k 20 --no-write 2>/dev/null | awk '/STAGE (kdtree_build|normals_k20)/ {s += $3} END {print s}'
+    done | sort -n | awk '{a[NR] = $1} END {printf "  PCL NormalEstimationOMP k=20 (tree + normals, computation only): %.3f s\n", a[int((NR + 1) / 2)]}'
+  fi
   if [ -n "${PEERS:-}" ]; then
     "$PEERS/bin/python" - "$in" <<'PY'
 import statistics, sys, time

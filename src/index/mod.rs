@@ -25,7 +25,7 @@ pub const BLOCK: usize = 1 << 16;
 const RUN: usize = 256;
 
 /// The radius tried first, relative to the previous point's (k + 1)-th distance.
-const RADIUS_MARGIN: f32 = 1.15;
+const RADIUS_MARGIN: f32 = 1.1;
 
 /// Radius searches tried before falling back to a k-NN search.
 const RADIUS_TRIES: usize = 3;
