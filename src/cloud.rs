@@ -261,6 +261,19 @@ pub enum Source {
     Las(Box<LasData>),
 }
 
+/// Relative coordinates and what they are relative to (see [`PointCloud::place`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Placement {
+    /// The f64 origin.
+    pub origin: [f64; 3],
+    /// Coordinates relative to `origin`; NaN where invalid.
+    pub xyz: Vec<[f32; 3]>,
+    /// False where the coordinates were not finite.
+    pub valid: Vec<bool>,
+    /// Exact absolute bounds `[min, max]` of the valid points, when there is one.
+    pub bounds: Option<[[f64; 3]; 2]>,
+}
+
 /// A point set (or a mesh's vertices) ready for the pipeline.
 #[derive(Debug)]
 pub struct PointCloud {
@@ -270,6 +283,8 @@ pub struct PointCloud {
     pub xyz: Vec<[f32; 3]>,
     /// False where the input's coordinates were not finite.
     pub valid: Vec<bool>,
+    /// Exact absolute bounds `[min, max]` of the valid points (from the f64 input values).
+    pub bounds: Option<[[f64; 3]; 2]>,
     /// The input's normals, when it carried `nx ny nz`: used to orient the estimated ones.
     pub normals: Option<Vec<[f32; 3]>>,
     /// Faces triangulated as fans, vertex indices in input order.
@@ -296,29 +311,42 @@ impl PointCloud {
         self.valid.iter().filter(|&&v| v).count()
     }
 
-    /// Builds the relative coordinates and validity mask from absolute f64 coordinates given by
-    /// `get(i)`, choosing the origin as the bounding-box minimum of the finite points.
-    pub fn relative_coordinates(
-        n: usize,
-        get: impl Fn(usize) -> [f64; 3] + Sync,
-    ) -> ([f64; 3], Vec<[f32; 3]>, Vec<bool>) {
+    /// Builds the relative coordinates, validity mask and exact bounds from absolute f64
+    /// coordinates given by `get(i)`; the origin is the bounding-box minimum of the finite points.
+    pub fn place(n: usize, get: impl Fn(usize) -> [f64; 3] + Sync) -> Placement {
         use rayon::prelude::*;
-        let lo = (0..n)
+        let finite = |p: &[f64; 3]| p.iter().all(|c| c.is_finite());
+        let (lo, hi) = (0..n)
             .into_par_iter()
             .with_min_len(1 << 14)
             .map(&get)
-            .filter(|p| p.iter().all(|c| c.is_finite()))
+            .filter(finite)
+            .fold(
+                || ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
+                |(lo, hi), p| {
+                    (
+                        [lo[0].min(p[0]), lo[1].min(p[1]), lo[2].min(p[2])],
+                        [hi[0].max(p[0]), hi[1].max(p[1]), hi[2].max(p[2])],
+                    )
+                },
+            )
             .reduce(
-                || [f64::INFINITY; 3],
-                |a, b| [a[0].min(b[0]), a[1].min(b[1]), a[2].min(b[2])],
+                || ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
+                |(a, b), (c, d)| {
+                    (
+                        [a[0].min(c[0]), a[1].min(c[1]), a[2].min(c[2])],
+                        [b[0].max(d[0]), b[1].max(d[1]), b[2].max(d[2])],
+                    )
+                },
             );
-        let origin = if lo[0].is_finite() { lo } else { [0.0; 3] };
+        let bounds = lo[0].is_finite().then_some([lo, hi]);
+        let origin = bounds.map_or([0.0; 3], |b| b[0]);
         let (xyz, valid): (Vec<[f32; 3]>, Vec<bool>) = (0..n)
             .into_par_iter()
             .with_min_len(1 << 14)
             .map(|i| {
                 let p = get(i);
-                if p.iter().all(|c| c.is_finite()) {
+                if finite(&p) {
                     let r = [
                         (p[0] - origin[0]) as f32,
                         (p[1] - origin[1]) as f32,
@@ -331,20 +359,11 @@ impl PointCloud {
                 ([f32::NAN; 3], false)
             })
             .unzip();
-        (origin, xyz, valid)
-    }
-
-    /// The axis-aligned bounds of the valid points, absolute, or `None` when there is none.
-    pub fn bounds(&self) -> Option<([f64; 3], [f64; 3])> {
-        let mut lo = [f64::INFINITY; 3];
-        let mut hi = [f64::NEG_INFINITY; 3];
-        for (p, _) in self.xyz.iter().zip(&self.valid).filter(|(_, &v)| v) {
-            for a in 0..3 {
-                let c = self.origin[a] + p[a] as f64;
-                lo[a] = lo[a].min(c);
-                hi[a] = hi[a].max(c);
-            }
+        Placement {
+            origin,
+            xyz,
+            valid,
+            bounds,
         }
-        lo[0].is_finite().then_some((lo, hi))
     }
 }

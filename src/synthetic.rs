@@ -173,14 +173,15 @@ pub fn to_cloud(sample: &Sample, with_normals: bool) -> PointCloud {
         }],
         vertex: Some(0),
     };
-    let (origin, xyz, valid) = PointCloud::relative_coordinates(n, |i| {
+    let placed = PointCloud::place(n, |i| {
         let p = sample.xyz[i];
         [p[0] as f32 as f64, p[1] as f32 as f64, p[2] as f32 as f64]
     });
     PointCloud {
-        origin,
-        xyz,
-        valid,
+        origin: placed.origin,
+        xyz: placed.xyz,
+        valid: placed.valid,
+        bounds: placed.bounds,
         normals: with_normals.then(|| {
             sample
                 .normals

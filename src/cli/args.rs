@@ -29,6 +29,15 @@ pub enum Command {
     Info(InfoArgs),
     /// Compute the neighbourhood graph and per-point geometry, and write every input point with
     /// `nx ny nz curvature` added.
+    ///
+    /// Every input point is written, in input order, with every property it had (a property
+    /// already called nx, ny, nz or curvature is kept as <name>_input). Added, as float32:
+    /// nx ny nz, the unit normal (covariance of the --geom-k nearest neighbours; for meshes the
+    /// area-weighted face normals), oriented by the input's normals when it has them, unoriented
+    /// otherwise; curvature, signed: for point sets the mean curvature H in 1/length (1/R on a
+    /// sphere of radius R), for meshes the paper's ±|δ| in length units; positive where the
+    /// surface is convex along the written normal. Points whose coordinates are not finite, or
+    /// whose neighbourhood defines no plane, get NaN.
     Features(FeaturesArgs),
     /// Write a seeded synthetic surface (for benchmarks and experiments).
     Generate(GenerateArgs),

@@ -96,7 +96,7 @@ fn info(a: &InfoArgs) -> Result<()> {
         .map(|(n, t)| format!("{n}:{t}"))
         .collect();
     put("properties", props.join(" ").into());
-    if let Some((lo, hi)) = cloud.bounds() {
+    if let Some([lo, hi]) = cloud.bounds {
         put("bbox min", format!("{} {} {}", lo[0], lo[1], lo[2]).into());
         put("bbox max", format!("{} {} {}", hi[0], hi[1], hi[2]).into());
     }

@@ -63,7 +63,10 @@ pub fn symmetric_union(n: usize, k: usize, knn: &[u32]) -> NeighborGraph {
         .for_each(|(i, out)| {
             let own = row(i);
             out[..own.len()].copy_from_slice(own);
-            for (o, &key) in out[own.len()..].iter_mut().zip(&gained[start[i]..start[i + 1]]) {
+            for (o, &key) in out[own.len()..]
+                .iter_mut()
+                .zip(&gained[start[i]..start[i + 1]])
+            {
                 *o = key as u32;
             }
             out.sort_unstable();

@@ -70,11 +70,12 @@ pub fn read(path: &Path) -> Result<PointCloud> {
             let compressed = bytes.get(104).is_some_and(|b| b & 0x80 != 0);
             drop(map);
             let (data, abs) = las::read(path, compressed)?;
-            let (origin, xyz, valid) = PointCloud::relative_coordinates(abs.len(), |i| abs[i]);
+            let placed = PointCloud::place(abs.len(), |i| abs[i]);
             Ok(PointCloud {
-                origin,
-                xyz,
-                valid,
+                origin: placed.origin,
+                xyz: placed.xyz,
+                valid: placed.valid,
+                bounds: placed.bounds,
                 normals: None,
                 triangles: None,
                 degenerate_faces: 0,
@@ -102,6 +103,7 @@ fn cloud_from_ply(path: &Path, data: PlyData) -> Result<PointCloud> {
             origin: [0.0; 3],
             xyz: Vec::new(),
             valid: Vec::new(),
+            bounds: None,
             normals: None,
             triangles: None,
             degenerate_faces: 0,
@@ -115,8 +117,7 @@ fn cloud_from_ply(path: &Path, data: PlyData) -> Result<PointCloud> {
     };
     let (x, y, z) = (coord("x")?, coord("y")?, coord("z")?);
     let n = v.count;
-    let (origin, xyz, valid) =
-        PointCloud::relative_coordinates(n, |i| [x.get_f64(i), y.get_f64(i), z.get_f64(i)]);
+    let placed = PointCloud::place(n, |i| [x.get_f64(i), y.get_f64(i), z.get_f64(i)]);
     let normals = match (
         scalar(path, v, "nx")?,
         scalar(path, v, "ny")?,
@@ -137,9 +138,10 @@ fn cloud_from_ply(path: &Path, data: PlyData) -> Result<PointCloud> {
     };
     let (triangles, degenerate_faces) = triangles(path, &data, n)?;
     Ok(PointCloud {
-        origin,
-        xyz,
-        valid,
+        origin: placed.origin,
+        xyz: placed.xyz,
+        valid: placed.valid,
+        bounds: placed.bounds,
         normals,
         triangles,
         degenerate_faces,
