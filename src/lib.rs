@@ -34,6 +34,7 @@ pub mod index;
 pub mod io;
 pub mod math;
 pub mod pipeline;
+pub mod render;
 pub mod synthetic;
 
 pub use error::{Error, Result};

@@ -7,3 +7,4 @@ mod conformance;
 mod geometry;
 mod graph;
 mod io_roundtrip;
+mod render;

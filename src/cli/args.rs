@@ -41,6 +41,10 @@ pub enum Command {
     Features(FeaturesArgs),
     /// Write a seeded synthetic surface (for benchmarks and experiments).
     Generate(GenerateArgs),
+    /// Draw a cloud or a segmentation to PNG: orthographic views fitted to the cloud, splats sized
+    /// from the point spacing, shaded from normals when the file has them (eye-dome lighting
+    /// otherwise), coloured by any property.
+    Render(RenderArgs),
 }
 
 /// `hagg info`.
@@ -92,6 +96,46 @@ pub struct FeaturesArgs {
     /// diagnostics.
     #[arg(long, value_name = "FILE")]
     pub report: Option<PathBuf>,
+    /// Also draw the result to this PNG (iso view, coloured as `hagg render` would by default).
+    #[arg(long, value_name = "FILE")]
+    pub png: Option<PathBuf>,
+}
+
+/// A view for `hagg render`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ViewArg {
+    /// From above, front and right, z up.
+    Iso,
+    /// From above (+z), looking down.
+    Top,
+    /// From the front (−y), z up.
+    Front,
+    /// From the side (+x), z up.
+    Side,
+}
+
+/// `hagg render`.
+#[derive(Debug, clap::Args)]
+pub struct RenderArgs {
+    /// The cloud to draw (.ply, .las, .laz).
+    pub input: PathBuf,
+    /// The PNG to write.
+    #[arg(short, long, value_name = "FILE")]
+    pub output: PathBuf,
+    /// The property to colour by: integer properties get a categorical palette (-1 grey), floats
+    /// viridis over their 2nd–98th percentiles, `rgb` the file's colours. Default: label, then
+    /// feature, then rgb, then curvature, else shading only.
+    #[arg(long, value_name = "PROPERTY")]
+    pub color_by: Option<String>,
+    /// The view, when --views is not given.
+    #[arg(long, value_enum, default_value_t = ViewArg::Iso)]
+    pub view: ViewArg,
+    /// Several views as one sheet, e.g. iso,top,front,side (a 2x2 grid).
+    #[arg(long, value_enum, value_delimiter = ',', value_name = "LIST")]
+    pub views: Option<Vec<ViewArg>>,
+    /// Image size in pixels, WIDTHxHEIGHT.
+    #[arg(long, default_value = "1200x900", value_name = "WxH")]
+    pub size: String,
 }
 
 /// Surfaces `hagg generate` can sample.

@@ -9,7 +9,7 @@ use crate::cloud::{PointCloud, Source, Values};
 use crate::pipeline::Progress;
 use crate::{io, pipeline};
 use anyhow::{Context, Result};
-use args::{Cli, Command, FeaturesArgs, GenerateArgs, InfoArgs};
+use args::{Cli, Command, FeaturesArgs, GenerateArgs, InfoArgs, RenderArgs};
 use std::io::Write;
 use std::time::Instant;
 
@@ -28,32 +28,24 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Info(a) => info(a),
         Command::Features(a) => features(a, cli.quiet),
         Command::Generate(a) => generate(a),
+        Command::Render(a) => render(a, cli.quiet),
     }
 }
 
 /// `(name, type)` of every vertex property of the input.
-fn vertex_properties(cloud: &PointCloud) -> Vec<(String, String)> {
-    let describe = |v: &Values| match v {
-        Values::Scalar(c) => c.scalar().ply_name().to_string(),
-        Values::List { count, values, .. } => {
-            format!("list {} {}", count.ply_name(), values.scalar().ply_name())
-        }
-    };
-    match &cloud.source {
-        Source::Ply(d) => d
-            .vertex
-            .map(|v| {
-                d.elements[v]
-                    .properties
-                    .iter()
-                    .map(|p| (p.name.clone(), describe(&p.values)))
-                    .collect()
-            })
-            .unwrap_or_default(),
-        Source::Las(d) => io::las::columns(d)
-            .map(|cols| cols.iter().map(|(n, v)| (n.clone(), describe(v))).collect())
-            .unwrap_or_default(),
-    }
+fn vertex_properties(cloud: &PointCloud) -> Result<Vec<(String, String)>> {
+    Ok(io::vertex_columns(cloud)?
+        .iter()
+        .map(|(n, v)| {
+            let t = match v.as_ref() {
+                Values::Scalar(c) => c.scalar().ply_name().to_string(),
+                Values::List { count, values, .. } => {
+                    format!("list {} {}", count.ply_name(), values.scalar().ply_name())
+                }
+            };
+            (n.clone(), t)
+        })
+        .collect())
 }
 
 fn info(a: &InfoArgs) -> Result<()> {
@@ -91,7 +83,7 @@ fn info(a: &InfoArgs) -> Result<()> {
     if let Some(t) = &cloud.triangles {
         put("triangles", t.len().into());
     }
-    let props: Vec<String> = vertex_properties(&cloud)
+    let props: Vec<String> = vertex_properties(&cloud)?
         .into_iter()
         .map(|(n, t)| format!("{n}:{t}"))
         .collect();
@@ -213,6 +205,25 @@ fn features(a: &FeaturesArgs, quiet: bool) -> Result<()> {
         seconds: t.elapsed().as_secs_f64(),
     });
     bars.finish();
+    if let Some(png) = &a.png {
+        bars.message("drawing");
+        let t = Instant::now();
+        let config = crate::render::RenderConfig {
+            title: a
+                .output
+                .file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default(),
+            ..Default::default()
+        };
+        let image = crate::render::render(&cloud, &columns, &config)?;
+        io::write_png(png, image.width, image.height, &image.rgb)?;
+        result.report.timings.push(pipeline::Timing {
+            stage: "render",
+            seconds: t.elapsed().as_secs_f64(),
+        });
+        bars.finish();
+    }
     for (from, to) in &summary.renamed {
         if !quiet {
             eprintln!("hagg: input property '{from}' kept as '{to}'");
@@ -258,5 +269,18 @@ fn generate(a: &GenerateArgs) -> Result<()> {
     let sample = synthetic::sample(shape, a.n, a.noise, order, a.seed);
     let cloud = synthetic::to_cloud(&sample, a.normals);
     io::write_cloud(&a.output, &cloud, &[], &io::WriteOptions::default())?;
+    Ok(())
+}
+
+fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
+    let config = config::render(a)?;
+    let bars = progress::Bars::new(quiet);
+    bars.message("reading");
+    let cloud = io::read(&a.input)?;
+    bars.message("drawing");
+    let image = crate::render::render(&cloud, &[], &config)
+        .with_context(|| a.input.display().to_string())?;
+    io::write_png(&a.output, image.width, image.height, &image.rgb)?;
+    bars.finish();
     Ok(())
 }

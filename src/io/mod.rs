@@ -201,6 +201,48 @@ fn triangles(path: &Path, data: &PlyData, n: usize) -> Result<(Option<Vec<[u32; 
     Ok((Some(tris), degenerate))
 }
 
+/// Every vertex property of the input as named columns: PLY vertex properties as they are (borrowed),
+/// LAS records decoded into their standard attributes and extra-bytes dimensions.
+///
+/// # Errors
+/// A LAS record that cannot be decoded.
+pub fn vertex_columns(cloud: &PointCloud) -> Result<Vec<(String, Cow<'_, Values>)>> {
+    match &cloud.source {
+        Source::Ply(d) => Ok(d
+            .vertex
+            .map(|v| {
+                d.elements[v]
+                    .properties
+                    .iter()
+                    .map(|p| (p.name.clone(), Cow::Borrowed(&p.values)))
+                    .collect()
+            })
+            .unwrap_or_default()),
+        Source::Las(d) => Ok(las::columns(d)
+            .map_err(|e| Error::format("las records", format!("cannot decode: {e}")))?
+            .into_iter()
+            .map(|(n, v)| (n, Cow::Owned(v)))
+            .collect()),
+    }
+}
+
+/// Writes an 8-bit RGB image as PNG (temporary file, then rename).
+///
+/// # Errors
+/// The file cannot be created or written.
+pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<()> {
+    atomic_write(path, |file| {
+        let w = std::io::BufWriter::new(file);
+        let mut enc = png::Encoder::new(w, width, height);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let err = |e: png::EncodingError| Error::io(path, std::io::Error::other(e));
+        let mut writer = enc.write_header().map_err(err)?;
+        writer.write_image_data(rgb).map_err(err)?;
+        writer.finish().map_err(err)
+    })
+}
+
 /// How to write an output.
 #[derive(Debug, Clone, Default)]
 pub struct WriteOptions {

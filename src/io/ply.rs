@@ -2,9 +2,10 @@
 //!
 //! Reading: the header is parsed by `ply-rs-bw`. Elements whose properties are all scalars in a
 //! binary little-endian file (the common large case: vertex data) are decoded by our own fast
-//! path, straight from the memory mapping with unaligned reads, in parallel. Every other element
-//! (ascii, big-endian, list properties such as faces) goes through `ply-rs-bw`'s element reader,
-//! started at the element's byte offset in the mapping.
+//! path, straight from the memory mapping with unaligned reads, in parallel. Ascii elements are
+//! tokenized here too (ply-rs-bw's ascii grammar rejects `nan`/`inf`, which scans and hagg's own
+//! output carry). Binary elements with list properties (faces) and big-endian files go through
+//! `ply-rs-bw`'s element reader, started at the element's byte offset in the mapping.
 //!
 //! Writing: binary little-endian (default) or ascii, classic type names, every element the input
 //! carried (empty ones left out), rows formatted in parallel chunks and written in order.
@@ -54,6 +55,10 @@ pub fn read(path: &Path, bytes: &[u8]) -> Result<PlyData> {
             let (element, used) = read_fixed_le(path, def, &bytes[offset..])?;
             offset += used;
             element
+        } else if encoding == PlyEncoding::Ascii {
+            let (element, used) = read_ascii(path, def, &bytes[offset..])?;
+            offset += used;
+            element
         } else {
             let mut reader = Reader::new(Cursor::new(&bytes[offset..]));
             let items = parser
@@ -80,6 +85,140 @@ pub fn read(path: &Path, bytes: &[u8]) -> Result<PlyData> {
         elements,
         vertex,
     })
+}
+
+/// Reads an ascii element from `bytes` as whitespace-separated tokens; returns it and the bytes
+/// it used.
+///
+/// Our own tokenizer rather than ply-rs-bw's, whose ascii grammar rejects `nan` and `inf`: real
+/// scans carry non-finite coordinates, and hagg writes NaN where geometry is undefined, so an
+/// ascii file hagg wrote must read back.
+fn read_ascii(path: &Path, def: &rply::ElementDef, bytes: &[u8]) -> Result<(Element, usize)> {
+    let mut at = 0usize;
+    let mut next = || -> Option<&[u8]> {
+        while at < bytes.len() && bytes[at].is_ascii_whitespace() {
+            at += 1;
+        }
+        let start = at;
+        while at < bytes.len() && !bytes[at].is_ascii_whitespace() {
+            at += 1;
+        }
+        (at > start).then(|| &bytes[start..at])
+    };
+    let mut columns: Vec<Values> = def
+        .properties
+        .values()
+        .map(|p| match &p.data_type {
+            PropertyType::Scalar(t) => {
+                Values::Scalar(Column::with_capacity(scalar_of(t), def.count))
+            }
+            PropertyType::List(c, t) => Values::List {
+                count: scalar_of(c),
+                offsets: {
+                    let mut o = Vec::with_capacity(def.count + 1);
+                    o.push(0);
+                    o
+                },
+                values: Column::with_capacity(scalar_of(t), def.count * 3),
+            },
+        })
+        .collect();
+    let names: Vec<&str> = def.properties.values().map(|p| p.name.as_str()).collect();
+    for item in 0..def.count {
+        for (p, values) in columns.iter_mut().enumerate() {
+            let mut value = |t: Scalar, what: &str| -> Result<f64> {
+                let token = next().ok_or_else(|| {
+                    Error::format(
+                        path,
+                        format!(
+                            "truncated: element '{}' declares {} items but the data ends in item {item} ({what} '{}')",
+                            def.name, def.count, names[p]
+                        ),
+                    )
+                })?;
+                parse_token(t, token).ok_or_else(|| {
+                    Error::format(
+                        path,
+                        format!(
+                            "element '{}' item {item}, property '{}': '{}' is not a valid {}",
+                            def.name,
+                            names[p],
+                            String::from_utf8_lossy(token),
+                            t.ply_name()
+                        ),
+                    )
+                })
+            };
+            match values {
+                Values::Scalar(col) => {
+                    let v = value(col.scalar(), "property")?;
+                    col.push_f64(v);
+                }
+                Values::List {
+                    count,
+                    offsets,
+                    values,
+                } => {
+                    let n = value(*count, "list length of")?;
+                    if !(n >= 0.0 && n.fract() == 0.0) {
+                        return Err(Error::format(
+                            path,
+                            format!(
+                                "element '{}' item {item}: list length {n} is not a count",
+                                def.name
+                            ),
+                        ));
+                    }
+                    for _ in 0..n as usize {
+                        let v = value(values.scalar(), "list value of")?;
+                        values.push_f64(v);
+                    }
+                    offsets.push(values.len());
+                }
+            }
+        }
+    }
+    // Consume the rest of the last item's line so the next element starts cleanly.
+    if def.count > 0 {
+        while at < bytes.len() && bytes[at] != b'\n' {
+            at += 1;
+        }
+        at += 1;
+    }
+    let properties = def
+        .properties
+        .values()
+        .zip(columns)
+        .map(|(p, values)| Property {
+            name: p.name.clone(),
+            values,
+        })
+        .collect();
+    Ok((
+        Element {
+            name: def.name.clone(),
+            count: def.count,
+            properties,
+        },
+        at.min(bytes.len()),
+    ))
+}
+
+/// Parses one ascii token as type `t`: integers must be integral and in range, floats may be
+/// `nan` / `inf`.
+fn parse_token(t: Scalar, token: &[u8]) -> Option<f64> {
+    let s = std::str::from_utf8(token).ok()?;
+    let (lo, hi) = match t {
+        Scalar::F32 | Scalar::F64 => return s.parse::<f64>().ok(),
+        Scalar::I8 => (i8::MIN as f64, i8::MAX as f64),
+        Scalar::U8 => (0.0, u8::MAX as f64),
+        Scalar::I16 => (i16::MIN as f64, i16::MAX as f64),
+        Scalar::U16 => (0.0, u16::MAX as f64),
+        Scalar::I32 => (i32::MIN as f64, i32::MAX as f64),
+        Scalar::U32 => (0.0, u32::MAX as f64),
+    };
+    let v = s.parse::<i64>().ok()? as f64;
+    (lo..=hi).contains(&v).then_some(v)
 }
 
 /// Decodes a fixed-size, all-scalar, little-endian element from `bytes`; returns it and the bytes

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Renders the README's gallery (docs/gallery/*.png) from the team's data folder.
+#   scripts/gallery.sh                 # data from ../shared/data
+#   DATA=/path/to/data scripts/gallery.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+DATA=${DATA:-../shared/data}
+OUT=docs/gallery
+TMP=$(mktemp -d)
+trap 'rm -rf "$TMP"' EXIT
+mkdir -p "$OUT"
+cargo build --release --quiet
+HAGG=target/release/hagg
+# The bunny mesh: normals and signed curvature from the cotangent mesh graph.
+$HAGG features "$DATA/meshes/bun_zipper.ply" -o "$TMP/bunny.ply" -q
+$HAGG render "$TMP/bunny.ply" -o "$OUT/bunny-curvature.png" --view front --size 800x600
+# The building scan coloured by its ground-truth planes (segment_index, -1 = none).
+$HAGG render "$DATA/points/building.ply" -o "$OUT/building-planes.png" --color-by segment_index --size 800x600
+# PCL's table scene, unoriented PCA normals and curvature, four views.
+$HAGG features "$DATA/points/table_scene_lms400.ply" -o "$TMP/table.ply" -q
+$HAGG render "$TMP/table.ply" -o "$OUT/table-curvature.png" --views iso,top,front,side --size 1000x750
+ls -l "$OUT"
