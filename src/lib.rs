@@ -25,9 +25,11 @@
 // "undefined"; `x <= 0.0` would silently treat NaN as defined.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod aggregate;
 pub mod cli;
 pub mod cloud;
 pub mod error;
+pub mod extract;
 pub mod geometry;
 pub mod graph;
 pub mod index;
@@ -35,6 +37,8 @@ pub mod io;
 pub mod math;
 pub mod pipeline;
 pub mod render;
+pub mod score;
+pub mod similarity;
 pub mod synthetic;
 
 pub use error::{Error, Result};

@@ -401,3 +401,241 @@ pub fn median_spacing(cloud: &PointCloud) -> Option<f64> {
     let (_, v, _) = d.select_nth_unstable_by(m, f32::total_cmp);
     Some(*v as f64)
 }
+
+/// Parameters of `segment`; every default lives in its parts (ALGORITHM.md §9).
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct SegmentConfig {
+    /// Graph and geometry.
+    pub features: FeaturesConfig,
+    /// ω's α, η, λ.
+    pub similarity: crate::similarity::SimilarityParams,
+    /// Coarsening and rescale.
+    pub pyramid: crate::aggregate::PyramidConfig,
+    /// Detection rule and area window.
+    pub detect: crate::extract::detect::DetectParams,
+    /// δ1, sweeps, relaxation rule.
+    pub refine: crate::extract::refine::RefineParams,
+    /// Level whose aggregates label the points no feature claims (`None`: the top level).
+    pub partition_level: Option<usize>,
+    /// Levels to write as `level_<m>` partitions.
+    pub output_levels: Vec<usize>,
+}
+
+/// One refined feature, as reported.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FeatureReport {
+    /// Its id (the `feature` column's value).
+    pub id: usize,
+    /// The level it was detected at.
+    pub level: usize,
+    /// Γ.
+    pub gamma: f64,
+    /// Γᶜ.
+    pub contrast: f64,
+    /// The aggregate's area fraction.
+    pub area: f64,
+    /// The refined mask's area fraction.
+    pub mask_area: f64,
+    /// Points in the refined mask.
+    pub points: usize,
+    /// Mask centroid (absolute coordinates).
+    pub centroid: [f64; 3],
+    /// Mask bounds (absolute coordinates).
+    pub bbox: [[f64; 3]; 2],
+}
+
+/// The result of `segment`.
+#[derive(Debug)]
+pub struct Segmentation {
+    /// Graph, geometry and their report.
+    pub features: Features,
+    /// Per level: nodes, ratio, degree, seconds.
+    pub levels: Vec<crate::aggregate::LevelReport>,
+    /// The refined salient features.
+    pub detected: Vec<FeatureReport>,
+    /// Per fine (sorted) node: feature id or −1.
+    pub feature: Vec<i32>,
+    /// Per fine (sorted) node: partition label.
+    pub label: Vec<i32>,
+    /// Requested `level_<m>` partitions (per sorted node).
+    pub level_labels: Vec<(usize, Vec<i32>)>,
+    /// Each detected feature's refined mask (sorted nodes with u > δ2), aligned with `detected`.
+    pub masks: Vec<Vec<u32>>,
+    /// Seconds per stage of the hierarchy.
+    pub timings: Vec<Timing>,
+}
+
+/// Runs the whole method: features, ω, pyramid, detection, refinement, partition.
+///
+/// # Complexity
+/// Linear in N for bounded degrees (the pyramid's levels shrink geometrically; refinement costs
+/// the detected features' supports times the levels).
+pub fn segment(
+    cloud: &PointCloud,
+    config: &SegmentConfig,
+    progress: &dyn Progress,
+) -> Segmentation {
+    use crate::aggregate::{fine_level, Pyramid};
+    use crate::extract::{detect, partition, refine};
+    let features = features(cloud, &config.features, progress);
+    let mut timings = Vec::new();
+    let mut clock = Instant::now();
+    let mut lap = |stage: &'static str, timings: &mut Vec<Timing>| {
+        timings.push(Timing {
+            stage,
+            seconds: clock.elapsed().as_secs_f64(),
+        });
+        clock = Instant::now();
+    };
+    progress.start("hierarchy", 1);
+    let weights =
+        crate::similarity::edge_weights(&features.graph, &features.geometry, &config.similarity);
+    let fine = fine_level(&features.graph, &weights, &features.geometry, &features.xyz);
+    drop(weights);
+    lap("similarity", &mut timings);
+    let pyramid = Pyramid::build_from(fine, &config.pyramid);
+    lap("pyramid", &mut timings);
+    let candidates = detect::detect(&pyramid, &config.detect);
+    let total: f64 = pyramid.levels[0].area.iter().sum();
+    let delta2 = 1.0 - config.refine.delta;
+    let refined: Vec<(detect::Candidate, Vec<(u32, f64)>)> = candidates
+        .par_iter()
+        .map(|c| {
+            (
+                *c,
+                refine::refine(&pyramid, c.level, c.node, &config.refine),
+            )
+        })
+        .collect();
+    let mut found = Vec::new();
+    for (c, indicator) in refined {
+        let area: f64 = indicator
+            .iter()
+            .filter(|e| e.1 > delta2)
+            .map(|e| pyramid.levels[0].area[e.0 as usize])
+            .sum();
+        let mask = area / total;
+        // The area window is checked on the refined mask too (§2.7).
+        if mask < config.detect.min_area || mask > config.detect.max_area {
+            continue;
+        }
+        found.push(partition::Feature {
+            id: found.len(),
+            level: c.level,
+            node: c.node,
+            saliency: c.saliency,
+            area_fraction: c.area_fraction,
+            mask_fraction: mask,
+            indicator,
+        });
+    }
+    lap("detect+refine", &mut timings);
+    let n = features.xyz.len();
+    let m = config
+        .partition_level
+        .unwrap_or(pyramid.top())
+        .min(pyramid.top());
+    let fallback = pyramid.hard_assignment(m);
+    let feature = partition::feature_of(n, &found, delta2);
+    let label = partition::labels(n, &found, delta2, &fallback);
+    let level_labels = config
+        .output_levels
+        .iter()
+        .filter(|&&l| l <= pyramid.top())
+        .map(|&l| {
+            (
+                l,
+                pyramid
+                    .hard_assignment(l)
+                    .into_iter()
+                    .map(|x| x as i32)
+                    .collect(),
+            )
+        })
+        .collect();
+    lap("partition", &mut timings);
+    progress.finish();
+    let detected = found
+        .iter()
+        .map(|f| {
+            let mut lo = [f64::INFINITY; 3];
+            let mut hi = [f64::NEG_INFINITY; 3];
+            let mut c = [0.0f64; 3];
+            let mut points = 0usize;
+            for &(i, u) in &f.indicator {
+                if u <= delta2 {
+                    continue;
+                }
+                points += 1;
+                let p = features.xyz[i as usize];
+                for a in 0..3 {
+                    let x = cloud.origin[a] + p[a] as f64;
+                    lo[a] = lo[a].min(x);
+                    hi[a] = hi[a].max(x);
+                    c[a] += x;
+                }
+            }
+            let inv = 1.0 / points.max(1) as f64;
+            FeatureReport {
+                id: f.id,
+                level: f.level,
+                gamma: f.saliency.gamma,
+                contrast: f.saliency.contrast,
+                area: f.area_fraction,
+                mask_area: f.mask_fraction,
+                points,
+                centroid: [c[0] * inv, c[1] * inv, c[2] * inv],
+                bbox: [lo, hi],
+            }
+        })
+        .collect();
+    let masks = found
+        .iter()
+        .map(|f| {
+            f.indicator
+                .iter()
+                .filter(|e| e.1 > delta2)
+                .map(|e| e.0)
+                .collect()
+        })
+        .collect();
+    Segmentation {
+        features,
+        levels: pyramid.reports.clone(),
+        detected,
+        masks,
+        feature,
+        label,
+        level_labels,
+        timings,
+    }
+}
+
+/// Maps a per-sorted-point integer column back to input order; invalid points get −1.
+pub fn int_to_input_order(features: &Features, n: usize, value: &[i32]) -> Vec<i32> {
+    let mut out = vec![-1; n];
+    for (s, &i) in features.order.iter().enumerate() {
+        out[i as usize] = value[s];
+    }
+    out
+}
+
+/// The columns `segment` adds, in input order: `nx ny nz curvature feature label level_<m>…`.
+pub fn segment_columns(seg: &Segmentation, n: usize) -> Vec<(String, Column)> {
+    let mut cols = feature_columns(&seg.features, n);
+    cols.push((
+        "feature".into(),
+        Column::I32(int_to_input_order(&seg.features, n, &seg.feature)),
+    ));
+    cols.push((
+        "label".into(),
+        Column::I32(int_to_input_order(&seg.features, n, &seg.label)),
+    ));
+    for (m, l) in &seg.level_labels {
+        cols.push((
+            format!("level_{m}"),
+            Column::I32(int_to_input_order(&seg.features, n, l)),
+        ));
+    }
+    cols
+}

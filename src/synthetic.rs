@@ -194,3 +194,172 @@ pub fn to_cloud(sample: &Sample, with_normals: bool) -> PointCloud {
         source: Source::Ply(data),
     }
 }
+
+/// A solid primitive of a synthetic scene.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Primitive {
+    /// A sphere.
+    Sphere {
+        /// Centre.
+        center: [f64; 3],
+        /// Radius.
+        radius: f64,
+    },
+    /// An axis-aligned box.
+    Box {
+        /// Minimum corner.
+        lo: [f64; 3],
+        /// Maximum corner.
+        hi: [f64; 3],
+    },
+}
+
+impl Primitive {
+    fn area(&self) -> f64 {
+        match *self {
+            Primitive::Sphere { radius, .. } => 4.0 * std::f64::consts::PI * radius * radius,
+            Primitive::Box { lo, hi } => {
+                let d = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
+                2.0 * (d[0] * d[1] + d[1] * d[2] + d[0] * d[2])
+            }
+        }
+    }
+
+    fn inside(&self, p: [f64; 3]) -> bool {
+        match *self {
+            Primitive::Sphere { center, radius } => {
+                let d = [p[0] - center[0], p[1] - center[1], p[2] - center[2]];
+                d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < radius * radius * (1.0 - 1e-9)
+            }
+            Primitive::Box { lo, hi } => {
+                (0..3).all(|a| p[a] > lo[a] + 1e-12 && p[a] < hi[a] - 1e-12)
+            }
+        }
+    }
+
+    /// A uniform surface sample and its outward normal.
+    fn sample(&self, rng: &mut Rng) -> ([f64; 3], [f64; 3]) {
+        match *self {
+            Primitive::Sphere { center, radius } => {
+                let z = rng.uniform() * 2.0 - 1.0;
+                let phi = rng.uniform() * std::f64::consts::TAU;
+                let r = (1.0 - z * z).max(0.0).sqrt();
+                let u = [r * phi.cos(), r * phi.sin(), z];
+                (
+                    [
+                        center[0] + radius * u[0],
+                        center[1] + radius * u[1],
+                        center[2] + radius * u[2],
+                    ],
+                    u,
+                )
+            }
+            Primitive::Box { lo, hi } => {
+                let d = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
+                let faces = [
+                    d[1] * d[2],
+                    d[1] * d[2],
+                    d[0] * d[2],
+                    d[0] * d[2],
+                    d[0] * d[1],
+                    d[0] * d[1],
+                ];
+                let total: f64 = faces.iter().sum();
+                let mut t = rng.uniform() * total;
+                let mut f = 0;
+                while f < 5 && t >= faces[f] {
+                    t -= faces[f];
+                    f += 1;
+                }
+                let axis = f / 2;
+                let mut p = [
+                    lo[0] + rng.uniform() * d[0],
+                    lo[1] + rng.uniform() * d[1],
+                    lo[2] + rng.uniform() * d[2],
+                ];
+                let mut n = [0.0; 3];
+                if f % 2 == 0 {
+                    p[axis] = lo[axis];
+                    n[axis] = -1.0;
+                } else {
+                    p[axis] = hi[axis];
+                    n[axis] = 1.0;
+                }
+                (p, n)
+            }
+        }
+    }
+}
+
+/// A scene with ground truth: the union surface of solid primitives, labelled by primitive.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// The sampled points and their normals.
+    pub sample: Sample,
+    /// Ground-truth part per point (the primitive whose surface it lies on).
+    pub labels: Vec<i32>,
+}
+
+/// ALGORITHM.md §10 test 1a: spheres of radius 1 at the origin and 0.6 at (0, 0, 1.3).
+pub fn snowman() -> Vec<Primitive> {
+    vec![
+        Primitive::Sphere {
+            center: [0.0; 3],
+            radius: 1.0,
+        },
+        Primitive::Sphere {
+            center: [0.0, 0.0, 1.3],
+            radius: 0.6,
+        },
+    ]
+}
+
+/// ALGORITHM.md §10 test 1b: the cube [−1, 1]³ and a sphere of radius 1 at (0, 0, 1.6).
+pub fn sphere_on_cube() -> Vec<Primitive> {
+    vec![
+        Primitive::Box {
+            lo: [-1.0; 3],
+            hi: [1.0; 3],
+        },
+        Primitive::Sphere {
+            center: [0.0, 0.0, 1.6],
+            radius: 1.0,
+        },
+    ]
+}
+
+/// Samples about `n` points uniformly over the union surface of `parts` (points inside another
+/// part are dropped), with Gaussian noise `noise` along the normal, shuffled.
+pub fn scene(parts: &[Primitive], n: usize, noise: f64, seed: u64) -> Scene {
+    let mut rng = Rng::new(seed);
+    let total: f64 = parts.iter().map(|p| p.area()).sum();
+    let mut xyz = Vec::with_capacity(n);
+    let mut normals = Vec::with_capacity(n);
+    let mut labels = Vec::with_capacity(n);
+    for (k, part) in parts.iter().enumerate() {
+        let m = (n as f64 * part.area() / total).round() as usize;
+        for _ in 0..m {
+            let (p, nrm) = part.sample(&mut rng);
+            if parts.iter().enumerate().any(|(j, q)| j != k && q.inside(p)) {
+                continue;
+            }
+            let e = noise * rng.normal();
+            xyz.push([p[0] + e * nrm[0], p[1] + e * nrm[1], p[2] + e * nrm[2]]);
+            normals.push(nrm);
+            labels.push(k as i32);
+        }
+    }
+    let len = xyz.len();
+    let mut perm: Vec<usize> = (0..len).collect();
+    for i in (1..len).rev() {
+        let j = rng.below(i + 1);
+        perm.swap(i, j);
+    }
+    Scene {
+        sample: Sample {
+            xyz: perm.iter().map(|&i| xyz[i]).collect(),
+            normals: perm.iter().map(|&i| normals[i]).collect(),
+        },
+        labels: perm.iter().map(|&i| labels[i]).collect(),
+    }
+}

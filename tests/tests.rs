@@ -6,5 +6,6 @@ mod cli;
 mod conformance;
 mod geometry;
 mod graph;
+mod hierarchy;
 mod io_roundtrip;
 mod render;

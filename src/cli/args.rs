@@ -41,6 +41,17 @@ pub enum Command {
     Features(FeaturesArgs),
     /// Write a seeded synthetic surface (for benchmarks and experiments).
     Generate(GenerateArgs),
+    /// Segment a scan or mesh into parts by hierarchical aggregation (Xiao, Fu, Tai): every input
+    /// point is written with `nx ny nz curvature feature label` (and `level_<m>` with --levels).
+    ///
+    /// feature: the salient part (refined to the finest level) the point belongs to, -1 for none;
+    /// parts may be found at several levels and overlap, the point takes the one it belongs to
+    /// most. label: a partition of all valid points: the salient parts, most salient first, then
+    /// the top level's aggregates for what no part claims; ids ordered by decreasing size.
+    Segment(SegmentArgs),
+    /// Compare a segmentation with ground truth carried as a property of another file with the
+    /// same points in the same order: adjusted Rand index, per-part best IoU, purity, coverage.
+    Score(ScoreArgs),
     /// Draw a cloud or a segmentation to PNG: orthographic views fitted to the cloud, splats sized
     /// from the point spacing, shaded from normals when the file has them (eye-dome lighting
     /// otherwise), coloured by any property.
@@ -183,4 +194,125 @@ pub struct GenerateArgs {
     /// Also write the exact (noise-free, outward) normals.
     #[arg(long)]
     pub normals: bool,
+}
+
+/// How the fine-level crease/curvature similarity and the hierarchy are computed (the paper's
+/// parameters, ALGORITHM.md §9 defaults).
+#[derive(Debug, clap::Args)]
+pub struct HierarchyArgs {
+    /// α: similarity scale of ω = exp(−α·deviation). Larger separates more aggressively.
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    pub alpha: f64,
+    /// η ∈ [0, 1]: weight of curvature difference against the crease (normal-angle) term.
+    #[arg(long, default_value_t = 0.6, allow_negative_numbers = true)]
+    pub eta: f64,
+    /// λ: how strongly a normal angle across a concave crease lowers similarity.
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    pub lambda: f64,
+    /// ρ: sensitivity of coarse couplings to the aggregates' mean curvature difference.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub rho: f64,
+    /// ς: sensitivity of coarse couplings to the aggregates' curvature variance difference.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub varsigma: f64,
+    /// θ ∈ (0, 1): strong-coupling threshold for seeds. Larger keeps more nodes per level.
+    #[arg(long, default_value_t = 0.2, allow_negative_numbers = true)]
+    pub theta: f64,
+    /// s1: smallest part, as a fraction of the whole surface.
+    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
+    pub s1: f64,
+    /// s2: largest part, as a fraction of the whole surface (raise it to let a dominant part
+    /// count, e.g. 0.8).
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    pub s2: f64,
+    /// δ1 ∈ (0, 0.5): boundary snapping band; values below δ1 snap to 0, above 1 − δ1 to 1.
+    #[arg(long, default_value_t = 0.15, allow_negative_numbers = true)]
+    pub delta1: f64,
+    /// Detection rule: both (Γ < --max-energy and Γᶜ < --max-contrast), gamma (the paper's
+    /// energy alone) or contrast (Γᶜ alone).
+    #[arg(long, value_enum, default_value_t = DetectArg::Both)]
+    pub detect: DetectArg,
+    /// τ_Γ: largest saliency energy Γ (boundary coupling over half the internal weight).
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
+    pub max_energy: f64,
+    /// τ_c: largest contrast Γᶜ (mean boundary coupling over mean internal coupling).
+    #[arg(long, default_value_t = 0.30, allow_negative_numbers = true)]
+    pub max_contrast: f64,
+    /// Coupling rescale between levels: normalized (the spec's default, φ/4), paper (the
+    /// literal φ ∈ (1, 4]) or none.
+    #[arg(long, value_enum, default_value_t = RescaleArg::Normalized)]
+    pub rescale: RescaleArg,
+    /// Boundary relaxation: paper (snap by the neighbours' average) or swa (assign it).
+    #[arg(long, value_enum, default_value_t = RelaxArg::Paper)]
+    pub relax: RelaxArg,
+    /// Also write these levels' partitions as level_<m> properties, e.g. 6,7,9.
+    #[arg(long, value_delimiter = ',', value_name = "LIST")]
+    pub levels: Vec<usize>,
+    /// Level whose aggregates label the points no part claims (default: the top level).
+    #[arg(long, value_name = "M")]
+    pub partition_level: Option<usize>,
+}
+
+/// Detection rules.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DetectArg {
+    /// Γ < τ_Γ and Γᶜ < τ_c.
+    Both,
+    /// Γ < τ_Γ (the paper).
+    Gamma,
+    /// Γᶜ < τ_c.
+    Contrast,
+}
+
+/// Coupling rescale forms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RescaleArg {
+    /// φ = fG·fQ/4.
+    Normalized,
+    /// φ = fG·fQ.
+    Paper,
+    /// φ = 1.
+    None,
+}
+
+/// Relaxation rules.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RelaxArg {
+    /// The paper's snapping rule.
+    Paper,
+    /// SWA's weighted average.
+    Swa,
+}
+
+/// `hagg segment`.
+#[derive(Debug, clap::Args)]
+pub struct SegmentArgs {
+    /// Input, output, graph and geometry options (as for `features`).
+    #[command(flatten)]
+    pub base: FeaturesArgs,
+    /// The paper's parameters.
+    #[command(flatten)]
+    pub hierarchy: HierarchyArgs,
+}
+
+/// `hagg score`.
+#[derive(Debug, clap::Args)]
+pub struct ScoreArgs {
+    /// The segmented file (hagg's output).
+    pub input: PathBuf,
+    /// The file carrying ground truth (same points, same order).
+    #[arg(long, value_name = "FILE")]
+    pub truth: PathBuf,
+    /// The ground-truth property in --truth.
+    #[arg(long, value_name = "NAME")]
+    pub truth_property: String,
+    /// The predicted property in the input.
+    #[arg(long, default_value = "label", value_name = "NAME")]
+    pub property: String,
+    /// Truth value meaning "no ground truth" (such points are not scored), e.g. -1.
+    #[arg(long, allow_negative_numbers = true, value_name = "VALUE")]
+    pub ignore: Option<i64>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
 }

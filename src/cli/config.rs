@@ -1,6 +1,8 @@
 //! Validation of the command line into library configs: the only place that refuses parameters.
 
-use super::args::{FeaturesArgs, GraphArg, RenderArgs, ViewArg};
+use super::args::{
+    DetectArg, FeaturesArgs, GraphArg, RelaxArg, RenderArgs, RescaleArg, SegmentArgs, ViewArg,
+};
 use crate::error::{Error, Result};
 use crate::io;
 use crate::pipeline::{FeaturesConfig, GraphMode};
@@ -121,5 +123,120 @@ pub fn render(args: &RenderArgs) -> Result<RenderConfig> {
             .file_name()
             .map(|n| n.to_string_lossy().to_string())
             .unwrap_or_default(),
+    })
+}
+
+fn check(name: &'static str, ok: bool, reason: impl FnOnce() -> String) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::Parameter {
+            name,
+            reason: reason(),
+        })
+    }
+}
+
+/// Turns `hagg segment` arguments into a validated config.
+///
+/// # Errors
+/// Any parameter outside its range (negative α, s1 ≥ s2, δ1 outside (0, 0.5), ...), with which
+/// and why.
+pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
+    use crate::aggregate::stats::Rescale;
+    use crate::extract::{detect, refine};
+    let features = features(&args.base)?;
+    let h = &args.hierarchy;
+    let finite_nonneg = |v: f64| v.is_finite() && v >= 0.0;
+    check("--alpha", finite_nonneg(h.alpha), || {
+        format!(
+            "{} must be ≥ 0: it scales how fast similarity falls with deviation",
+            h.alpha
+        )
+    })?;
+    check("--eta", (0.0..=1.0).contains(&h.eta), || {
+        format!(
+            "{} must lie in [0, 1]: it mixes curvature against crease",
+            h.eta
+        )
+    })?;
+    check("--lambda", finite_nonneg(h.lambda), || {
+        format!("{} must be ≥ 0", h.lambda)
+    })?;
+    check("--rho", finite_nonneg(h.rho), || {
+        format!("{} must be ≥ 0", h.rho)
+    })?;
+    check("--varsigma", finite_nonneg(h.varsigma), || {
+        format!("{} must be ≥ 0", h.varsigma)
+    })?;
+    check("--theta", h.theta > 0.0 && h.theta < 1.0, || {
+        format!("{} must lie in (0, 1)", h.theta)
+    })?;
+    check("--s1", h.s1 >= 0.0 && h.s1 < 1.0, || {
+        format!("{} must lie in [0, 1)", h.s1)
+    })?;
+    check("--s2", h.s2 > 0.0 && h.s2 <= 1.0, || {
+        format!("{} must lie in (0, 1]", h.s2)
+    })?;
+    check("--s1", h.s1 < h.s2, || {
+        format!(
+            "s1 = {} must be smaller than s2 = {}: no part could fit the area window",
+            h.s1, h.s2
+        )
+    })?;
+    check("--delta1", h.delta1 > 0.0 && h.delta1 < 0.5, || {
+        format!("{} must lie in (0, 0.5)", h.delta1)
+    })?;
+    check("--max-energy", h.max_energy > 0.0, || {
+        format!("{} must be > 0", h.max_energy)
+    })?;
+    check("--max-contrast", h.max_contrast > 0.0, || {
+        format!("{} must be > 0", h.max_contrast)
+    })?;
+    let factors = match Rescale::default_factors(h.rho, h.varsigma) {
+        Rescale::Normalized(f) => f,
+        _ => unreachable!("default_factors is normalised"),
+    };
+    Ok(crate::pipeline::SegmentConfig {
+        features,
+        similarity: crate::similarity::SimilarityParams {
+            alpha: h.alpha,
+            eta: h.eta,
+            lambda: h.lambda,
+        },
+        pyramid: crate::aggregate::PyramidConfig {
+            coarsen: crate::aggregate::coarsen::CoarsenParams {
+                theta: h.theta,
+                ..Default::default()
+            },
+            rescale: match h.rescale {
+                RescaleArg::Normalized => Rescale::Normalized(factors),
+                RescaleArg::Paper => Rescale::Paper(factors),
+                RescaleArg::None => Rescale::None,
+            },
+            ..Default::default()
+        },
+        detect: detect::DetectParams {
+            rule: match h.detect {
+                DetectArg::Both => detect::Rule::Both {
+                    gamma: h.max_energy,
+                    contrast: h.max_contrast,
+                },
+                DetectArg::Gamma => detect::Rule::Gamma(h.max_energy),
+                DetectArg::Contrast => detect::Rule::Contrast(h.max_contrast),
+            },
+            min_area: h.s1,
+            max_area: h.s2,
+        },
+        refine: refine::RefineParams {
+            delta: h.delta1,
+            relax: match h.relax {
+                RelaxArg::Paper => refine::Relax::PaperLiteral,
+                RelaxArg::Swa => refine::Relax::SwaRelax,
+            },
+            ..Default::default()
+        },
+        partition_level: h.partition_level,
+        output_levels: h.levels.clone(),
     })
 }

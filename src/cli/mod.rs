@@ -9,7 +9,9 @@ use crate::cloud::{PointCloud, Source, Values};
 use crate::pipeline::Progress;
 use crate::{io, pipeline};
 use anyhow::{Context, Result};
-use args::{Cli, Command, FeaturesArgs, GenerateArgs, InfoArgs, RenderArgs};
+use args::{
+    Cli, Command, FeaturesArgs, GenerateArgs, InfoArgs, RenderArgs, ScoreArgs, SegmentArgs,
+};
 use std::io::Write;
 use std::time::Instant;
 
@@ -29,6 +31,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Features(a) => features(a, cli.quiet),
         Command::Generate(a) => generate(a),
         Command::Render(a) => render(a, cli.quiet),
+        Command::Segment(a) => segment(a, cli.quiet),
+        Command::Score(a) => score(a),
     }
 }
 
@@ -282,5 +286,201 @@ fn render(a: &RenderArgs, quiet: bool) -> Result<()> {
         .with_context(|| a.input.display().to_string())?;
     io::write_png(&a.output, image.width, image.height, &image.rgb)?;
     bars.finish();
+    Ok(())
+}
+
+#[derive(serde::Serialize)]
+struct SegmentJson<'a> {
+    hagg: &'static str,
+    command: &'static str,
+    input: String,
+    output: String,
+    parameters: &'a pipeline::SegmentConfig,
+    threads: usize,
+    #[serde(flatten)]
+    features: &'a pipeline::FeaturesReport,
+    levels: &'a [crate::aggregate::LevelReport],
+    salient_features: &'a [pipeline::FeatureReport],
+    segments: usize,
+    hierarchy_timings: &'a [pipeline::Timing],
+    renamed_properties: &'a [(String, String)],
+    output_format: &'a str,
+    total_seconds: f64,
+    peak_rss_bytes: Option<u64>,
+}
+
+fn segment(a: &SegmentArgs, quiet: bool) -> Result<()> {
+    let start = Instant::now();
+    let mut config = config::segment(a)?;
+    let bars = progress::Bars::new(quiet);
+    bars.message("reading");
+    let t = Instant::now();
+    let cloud = io::read(&a.base.input)?;
+    let read_seconds = t.elapsed().as_secs_f64();
+    bars.finish();
+    check_points(&cloud, &a.base.input)?;
+    config.features.graph = pipeline::resolve_graph(&cloud, config.features.graph)?;
+    let mut seg = pipeline::segment(&cloud, &config, &bars);
+    seg.features.report.timings.insert(
+        0,
+        pipeline::Timing {
+            stage: "read",
+            seconds: read_seconds,
+        },
+    );
+    bars.message("writing");
+    let t = Instant::now();
+    let columns = pipeline::segment_columns(&seg, cloud.len());
+    let h = &a.hierarchy;
+    let options = io::WriteOptions {
+        ascii: a.base.ascii,
+        comments: vec![format!(
+            "hagg {} segment k={} geom_k={} graph={} alpha={} eta={} lambda={} rho={} varsigma={} theta={} s1={} s2={} delta1={} detect={:?} max_energy={} max_contrast={}",
+            env!("CARGO_PKG_VERSION"),
+            config.features.k,
+            config.features.geom_k,
+            seg.features.report.graph.kind,
+            h.alpha, h.eta, h.lambda, h.rho, h.varsigma, h.theta, h.s1, h.s2, h.delta1,
+            h.detect, h.max_energy, h.max_contrast
+        )],
+    };
+    let summary = io::write_cloud(&a.base.output, &cloud, &columns, &options)?;
+    seg.features.report.timings.push(pipeline::Timing {
+        stage: "write",
+        seconds: t.elapsed().as_secs_f64(),
+    });
+    bars.finish();
+    if let Some(png) = &a.base.png {
+        let config = crate::render::RenderConfig {
+            title: a
+                .base
+                .output
+                .file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default(),
+            ..Default::default()
+        };
+        let image = crate::render::render(&cloud, &columns, &config)?;
+        io::write_png(png, image.width, image.height, &image.rgb)?;
+    }
+    if !quiet {
+        for (from, to) in &summary.renamed {
+            eprintln!("hagg: input property '{from}' kept as '{to}'");
+        }
+    }
+    let segments = seg
+        .label
+        .iter()
+        .copied()
+        .max()
+        .map_or(0, |m| m as usize + 1);
+    if let Some(path) = &a.base.report {
+        let json = SegmentJson {
+            hagg: env!("CARGO_PKG_VERSION"),
+            command: "segment",
+            input: a.base.input.display().to_string(),
+            output: a.base.output.display().to_string(),
+            parameters: &config,
+            threads: rayon::current_num_threads(),
+            features: &seg.features.report,
+            levels: &seg.levels,
+            salient_features: &seg.detected,
+            segments,
+            hierarchy_timings: &seg.timings,
+            renamed_properties: &summary.renamed,
+            output_format: &summary.format,
+            total_seconds: start.elapsed().as_secs_f64(),
+            peak_rss_bytes: io::peak_rss_bytes(),
+        };
+        io::json::write(path, &json)?;
+    }
+    Ok(())
+}
+
+/// The integer values of property `name`, or an error listing the properties there are.
+fn int_property(cloud: &PointCloud, path: &std::path::Path, name: &str) -> Result<Vec<i64>> {
+    let cols = io::vertex_columns(cloud)?;
+    match cols.iter().find(|(n, _)| n == name) {
+        Some((_, v)) => match v.as_ref() {
+            Values::Scalar(c) => Ok((0..c.len()).map(|i| c.get_f64(i) as i64).collect()),
+            Values::List { .. } => anyhow::bail!("{}: property '{name}' is a list", path.display()),
+        },
+        None => {
+            let names: Vec<&str> = cols.iter().map(|(n, _)| n.as_str()).collect();
+            anyhow::bail!(
+                "{}: no property '{name}'; it has: {}",
+                path.display(),
+                names.join(", ")
+            )
+        }
+    }
+}
+
+fn score(a: &ScoreArgs) -> Result<()> {
+    let cloud = io::read(&a.input)?;
+    let truth_cloud = io::read(&a.truth)?;
+    if cloud.len() != truth_cloud.len() {
+        anyhow::bail!(
+            "{} has {} points but {} has {}: score needs the same points in the same order",
+            a.input.display(),
+            cloud.len(),
+            a.truth.display(),
+            truth_cloud.len()
+        );
+    }
+    let predicted = int_property(&cloud, &a.input, &a.property)?;
+    let truth = int_property(&truth_cloud, &a.truth, &a.truth_property)?;
+    let s = crate::score::score(&predicted, &truth, a.ignore);
+    let mut out = std::io::stdout().lock();
+    if a.json {
+        writeln!(out, "{}", serde_json::to_string_pretty(&s)?)?;
+    } else {
+        writeln!(
+            out,
+            "{} against {} ({}), {} points scored",
+            a.property,
+            a.truth_property,
+            a.truth.display(),
+            s.points
+        )?;
+        writeln!(out, "  adjusted Rand index  {:.4}", s.ari)?;
+        writeln!(
+            out,
+            "  mean best IoU        {:.4} over {} parts",
+            s.mean_best_iou,
+            s.parts.len()
+        )?;
+        writeln!(out, "  purity               {:.4}", s.purity)?;
+        writeln!(out, "  coverage             {:.4}", s.coverage)?;
+        writeln!(out, "  segments             {}", s.segments)?;
+        writeln!(out, "  part      points  best IoU")?;
+        for (p, n, iou) in &s.parts {
+            writeln!(out, "  {p:>4} {n:>11}  {iou:.3}")?;
+        }
+    }
+    Ok(())
+}
+
+fn check_points(cloud: &PointCloud, input: &std::path::Path) -> Result<()> {
+    if let Source::Ply(d) = &cloud.source {
+        if d.vertex.is_none() {
+            let names: Vec<&str> = d.elements.iter().map(|e| e.name.as_str()).collect();
+            anyhow::bail!(
+                "{}: no 'vertex' element (the file has: {})",
+                input.display(),
+                if names.is_empty() {
+                    "no elements".into()
+                } else {
+                    names.join(", ")
+                }
+            );
+        }
+    }
+    if cloud.is_empty() {
+        anyhow::bail!("{}: the file holds no points", input.display());
+    }
+    if cloud.valid_count() == 0 {
+        anyhow::bail!("{}: no point has finite coordinates", input.display());
+    }
     Ok(())
 }

@@ -345,7 +345,8 @@ pub fn columns(data: &LasData) -> Result<Vec<(String, Values)>, ::las::Error> {
         .collect())
 }
 
-/// Writes `data`'s records with `added` appended to each as float32 extra bytes, to `out`.
+/// Writes `data`'s records with `added` appended to each as typed extra bytes (float32 or
+/// int32), to `out`.
 ///
 /// `added` holds `(name, values)` in input order; an existing extra-bytes dimension of the same
 /// name is renamed by the caller before this is called (`renamed` maps old to new names).
@@ -353,7 +354,7 @@ pub fn write(
     out_path: &Path,
     file: std::fs::File,
     data: &LasData,
-    added: &[(String, &[f32])],
+    added: &[(String, &Column)],
     renamed: &[(String, String)],
     compress: bool,
 ) -> Result<()> {
@@ -414,9 +415,9 @@ pub fn write(
         set_name(&mut d, "input_extra_bytes");
         descriptors.extend_from_slice(&d);
     }
-    for (name, _) in added {
+    for (name, col) in added {
         let mut d = vec![0u8; DESCRIPTOR_LEN];
-        d[2] = 9; // float
+        d[2] = if matches!(col, Column::I32(_)) { 6 } else { 9 }; // int32 or float32
         set_name(&mut d, name);
         let desc = format!("hagg {name}");
         d[160..160 + desc.len().min(32)].copy_from_slice(&desc.as_bytes()[..desc.len().min(32)]);
@@ -440,8 +441,12 @@ pub fn write(
         let mut bytes = Vec::with_capacity((end - start) * new_len);
         for i in start..end {
             bytes.extend_from_slice(&data.records[i * data.record_len..(i + 1) * data.record_len]);
-            for (_, v) in added {
-                bytes.extend_from_slice(&v[i].to_le_bytes());
+            for (_, col) in added {
+                match col {
+                    Column::I32(v) => bytes.extend_from_slice(&v[i].to_le_bytes()),
+                    Column::F32(v) => bytes.extend_from_slice(&v[i].to_le_bytes()),
+                    other => bytes.extend_from_slice(&(other.get_f64(i) as f32).to_le_bytes()),
+                }
             }
         }
         let pd = PointDataBuilder::new()

@@ -317,17 +317,8 @@ pub fn write_cloud(
                     summary.renamed.push((name.to_string(), new));
                 }
             }
-            let mut f32s = Vec::with_capacity(added.len());
-            for (name, col) in added {
-                let Column::F32(v) = col else {
-                    return Err(Error::format(
-                        path,
-                        format!("internal: added column '{name}' is not float32"),
-                    ));
-                };
-                f32s.push((name.clone(), v.as_slice()));
-            }
-            las::write(path, file, data, &f32s, &summary.renamed, compress)?;
+            let cols: Vec<(String, &Column)> = added.iter().map(|(n, c)| (n.clone(), c)).collect();
+            las::write(path, file, data, &cols, &summary.renamed, compress)?;
             summary.format = if compress { "laz" } else { "las" }.into();
             Ok(())
         } else {

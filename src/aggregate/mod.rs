@@ -1,0 +1,291 @@
+//! The aggregation pyramid (ALGORITHM.md §2, §3): seeds, interpolation, Galerkin coarse graphs,
+//! multiscale statistics and rescaled couplings, level after level.
+//!
+//! ```text
+//!  level 0 (fine graph, ω) ──P⁰──► level 1 ──P¹──► level 2 ── … ──► top (≤ 2 nodes, or stalled)
+//!  each step: seeds (§2.2) → P (§2.3) → PᵀW̄P, PᵀCntP, Pᵀa, π-moments (§2.4, §3.1) → φ (§3.2)
+//! ```
+//! [`Pyramid::build_from`] coarsens any level handed to it, so a tiled mode can build the first
+//! levels per tile and continue globally on the same code.
+
+pub mod coarsen;
+pub mod galerkin;
+pub mod level;
+pub mod saliency;
+pub mod stats;
+
+use crate::geometry::Geometry;
+use crate::graph::NeighborGraph;
+use crate::math::Vec3;
+use crate::similarity::{kappa, EdgeWeights};
+use coarsen::CoarsenParams;
+use level::{Level, SparseRows};
+use rayon::prelude::*;
+use stats::Rescale;
+
+/// How the pyramid is built.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PyramidConfig {
+    /// Seeds and interpolation.
+    pub coarsen: CoarsenParams,
+    /// The coupling rescale.
+    pub rescale: Rescale,
+    /// Stop when a level keeps more than this fraction of the previous one's nodes.
+    pub stall_ratio: f64,
+    /// At most this many levels above level 0.
+    pub max_levels: usize,
+    /// If a coarse level's mean degree exceeds this, weak couplings are dropped (0 disables).
+    pub degree_cap: f64,
+}
+
+impl Default for PyramidConfig {
+    fn default() -> Self {
+        PyramidConfig {
+            coarsen: CoarsenParams::default(),
+            rescale: Rescale::default_factors(1.0, 1.0),
+            stall_ratio: 0.95,
+            max_levels: 40,
+            degree_cap: 64.0,
+        }
+    }
+}
+
+/// What one level measured.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LevelReport {
+    /// Level index.
+    pub level: usize,
+    /// Nodes.
+    pub nodes: usize,
+    /// N_s / N_{s−1}.
+    pub ratio: f64,
+    /// Mean couplings per node.
+    pub mean_degree: f64,
+    /// Whether the degree cap pruned this level.
+    pub pruned: bool,
+    /// Seconds to build it.
+    pub seconds: f64,
+}
+
+/// The whole hierarchy: levels 0..=top and the interpolation matrices between them.
+#[derive(Debug, Clone)]
+pub struct Pyramid {
+    /// `levels[s]`, level 0 the finest.
+    pub levels: Vec<Level>,
+    /// `interp[s]` = P^s, N_s × N_{s+1}.
+    pub interp: Vec<SparseRows>,
+    /// `interp_t[s]` = (P^s)ᵀ.
+    pub interp_t: Vec<SparseRows>,
+    /// Per-level measurements.
+    pub reports: Vec<LevelReport>,
+}
+
+/// Level 0 from the fine graph, its weights and geometry (§1, §3.1: f = κ_H / μ_κ).
+///
+/// `area`: vertex areas for meshes, `None` for point sets (each point has area 1).
+pub fn fine_level(
+    graph: &NeighborGraph,
+    weights: &EdgeWeights,
+    geometry: &Geometry,
+    xyz: &[Vec3],
+) -> Level {
+    let n = graph.len();
+    let area: Vec<f64> = match &geometry.area {
+        Some(a) => a.iter().map(|&x| (x as f64).max(0.0)).collect(),
+        None => vec![1.0; n],
+    };
+    let f: Vec<f64> = (0..n)
+        .map(|i| kappa(geometry, i) / weights.mean_kappa)
+        .collect();
+    Level {
+        coupling: SparseRows {
+            offsets: graph.offsets.clone(),
+            cols: graph.targets.clone(),
+            vals: weights.omega.clone(),
+        },
+        count: vec![1.0; graph.targets.len()],
+        internal: vec![0.0; n],
+        count_internal: vec![0.0; n],
+        m2: f.iter().map(|x| x * x).collect(),
+        m1: f,
+        area,
+        centroid: xyz
+            .iter()
+            .map(|p| [p[0] as f64, p[1] as f64, p[2] as f64])
+            .collect(),
+    }
+}
+
+impl Pyramid {
+    /// Coarsens `fine` until a stopping rule holds (§2.5): ≤ 2 nodes, a stall (the stalled level
+    /// is not kept), every node isolated, or `max_levels`.
+    ///
+    /// Complexity: O(N) overall for bounded degrees (levels shrink geometrically); every step is
+    /// deterministic for any thread count.
+    pub fn build_from(fine: Level, config: &PyramidConfig) -> Pyramid {
+        let mut reports = vec![LevelReport {
+            level: 0,
+            nodes: fine.len(),
+            ratio: 1.0,
+            mean_degree: fine.mean_degree(),
+            pruned: false,
+            seconds: 0.0,
+        }];
+        // Morton keys of centroids over the fine level's bounds: the seed order's tie-break.
+        let (lo, inv) = bounds(&fine.centroid);
+        let mut levels = vec![fine];
+        let mut interp = Vec::new();
+        let mut interp_t = Vec::new();
+        while levels.len() <= config.max_levels {
+            let t = std::time::Instant::now();
+            let cur = levels
+                .last()
+                .unwrap_or_else(|| unreachable!("levels starts non-empty"));
+            let n = cur.len();
+            if n <= 2 || cur.coupling.nnz() == 0 {
+                break;
+            }
+            let keys: Vec<u64> = cur
+                .centroid
+                .par_iter()
+                .map(|c| crate::math::morton([c[0] as f32, c[1] as f32, c[2] as f32], lo, inv))
+                .collect();
+            let coarse_of = coarsen::select_seeds(cur, &keys, config.coarsen.theta);
+            let coarse = coarse_of.iter().filter(|&&c| c != u32::MAX).count();
+            if coarse as f64 > config.stall_ratio * n as f64 {
+                break;
+            }
+            let p = coarsen::interpolation(cur, &coarse_of, &config.coarsen);
+            let pt = p.transpose(coarse);
+            let g = galerkin::galerkin(cur, &p, &pt, coarse);
+            let (area, m1, m2, centroid) = stats::coarse_moments(cur, &pt);
+            let mut next = Level {
+                coupling: g.coupling,
+                count: g.count,
+                internal: g.internal,
+                count_internal: g.count_internal,
+                area,
+                m1,
+                m2,
+                centroid,
+            };
+            let s = levels.len();
+            config.rescale.apply(&mut next, s);
+            let pruned = config.degree_cap > 0.0 && next.mean_degree() > config.degree_cap;
+            if pruned {
+                prune(&mut next);
+            }
+            reports.push(LevelReport {
+                level: s,
+                nodes: coarse,
+                ratio: coarse as f64 / n as f64,
+                mean_degree: next.mean_degree(),
+                pruned,
+                seconds: t.elapsed().as_secs_f64(),
+            });
+            levels.push(next);
+            interp.push(p);
+            interp_t.push(pt);
+        }
+        Pyramid {
+            levels,
+            interp,
+            interp_t,
+            reports,
+        }
+    }
+
+    /// The top level's index.
+    pub fn top(&self) -> usize {
+        self.levels.len() - 1
+    }
+
+    /// Each level-0 node's level-`m` aggregate: the coarse node with the largest entry of
+    /// P⁰⋯P^{m−1} (ties: smaller index), computed exactly top-down with sparse rows.
+    pub fn hard_assignment(&self, m: usize) -> Vec<u32> {
+        let m = m.min(self.top());
+        // rows[k] at level s: sparse (coarse-m node, weight), sorted by node.
+        let mut rows: Vec<Vec<(u32, f64)>> = (0..self.levels[m].len())
+            .map(|k| vec![(k as u32, 1.0)])
+            .collect();
+        for s in (0..m).rev() {
+            let p = &self.interp[s];
+            rows = (0..p.rows())
+                .into_par_iter()
+                .with_min_len(1 << 10)
+                .map(|i| {
+                    let (cs, ps) = p.row(i);
+                    let mut acc: Vec<(u32, f64)> = Vec::new();
+                    for (&c, &pv) in cs.iter().zip(ps) {
+                        for &(t, w) in &rows[c as usize] {
+                            acc.push((t, pv * w));
+                        }
+                    }
+                    acc.sort_by_key(|e| e.0);
+                    let mut out: Vec<(u32, f64)> = Vec::with_capacity(acc.len());
+                    for (t, w) in acc {
+                        match out.last_mut() {
+                            Some(last) if last.0 == t => last.1 += w,
+                            _ => out.push((t, w)),
+                        }
+                    }
+                    out
+                })
+                .collect();
+        }
+        rows.into_iter()
+            .map(|r| {
+                r.iter()
+                    .fold((u32::MAX, f64::NEG_INFINITY), |best, &(t, w)| {
+                        if w > best.1 {
+                            (t, w)
+                        } else {
+                            best
+                        }
+                    })
+                    .0
+            })
+            .collect()
+    }
+}
+
+fn bounds(c: &[[f64; 3]]) -> ([f32; 3], f32) {
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for p in c {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a] as f32);
+            hi[a] = hi[a].max(p[a] as f32);
+        }
+    }
+    let ext = (0..3).map(|a| hi[a] - lo[a]).fold(0.0f32, f32::max);
+    (lo, if ext > 0.0 { 1.0 / ext } else { 0.0 })
+}
+
+/// The degree cap of §2.4: drop couplings w_kl < 1e-3 · d_k in both directions.
+fn prune(level: &mut Level) {
+    let n = level.len();
+    let degree: Vec<f64> = (0..n).map(|k| level.cut(k)).collect();
+    let keep = |k: usize, e: usize| -> bool {
+        let l = level.coupling.cols[e] as usize;
+        let w = level.coupling.vals[e];
+        w >= 1e-3 * degree[k] && w >= 1e-3 * degree[l]
+    };
+    let mut rows = Vec::with_capacity(n);
+    let mut counts = Vec::with_capacity(level.count.len());
+    for k in 0..n {
+        let (a, b) = (level.coupling.offsets[k], level.coupling.offsets[k + 1]);
+        let mut cols = Vec::new();
+        let mut vals = Vec::new();
+        for e in a..b {
+            if keep(k, e) {
+                cols.push(level.coupling.cols[e]);
+                vals.push(level.coupling.vals[e]);
+                counts.push(level.count[e]);
+            }
+        }
+        rows.push((cols, vals));
+    }
+    level.coupling = SparseRows::from_rows(rows);
+    level.count = counts;
+}

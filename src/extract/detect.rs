@@ -1,0 +1,94 @@
+//! Salient-aggregate detection (ALGORITHM.md §2.7).
+
+use crate::aggregate::saliency::{saliency, Saliency};
+use crate::aggregate::Pyramid;
+
+/// The energy condition.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rule {
+    /// Γ < gamma and Γᶜ < contrast (the spec's default: 0.05 and 0.30).
+    Both {
+        /// τ_Γ.
+        gamma: f64,
+        /// τ_c.
+        contrast: f64,
+    },
+    /// The paper's Γ < τ_Γ alone.
+    Gamma(f64),
+    /// Γᶜ < τ_c alone.
+    Contrast(f64),
+}
+
+impl Rule {
+    /// True when `s` passes.
+    pub fn passes(&self, s: &Saliency) -> bool {
+        match *self {
+            Rule::Both { gamma, contrast } => s.gamma < gamma && s.contrast < contrast,
+            Rule::Gamma(t) => s.gamma < t,
+            Rule::Contrast(t) => s.contrast < t,
+        }
+    }
+}
+
+/// Detection parameters.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct DetectParams {
+    /// The energy condition.
+    pub rule: Rule,
+    /// s1: smallest area fraction of a feature (paper 0.01).
+    pub min_area: f64,
+    /// s2: largest area fraction (paper 0.5).
+    pub max_area: f64,
+}
+
+impl Default for DetectParams {
+    fn default() -> Self {
+        DetectParams {
+            rule: Rule::Both {
+                gamma: 0.05,
+                contrast: 0.30,
+            },
+            min_area: 0.01,
+            max_area: 0.5,
+        }
+    }
+}
+
+/// A salient aggregate before refinement.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Candidate {
+    /// Its level (≥ 1).
+    pub level: usize,
+    /// Its index in that level.
+    pub node: u32,
+    /// Its saliency.
+    pub saliency: Saliency,
+    /// Its area as a fraction of the total.
+    pub area_fraction: f64,
+}
+
+/// Every aggregate of every level ≥ 1 that passes the rule and the area window, with the
+/// saliency of all aggregates per level for calibration.
+pub fn detect(pyramid: &Pyramid, params: &DetectParams) -> Vec<Candidate> {
+    let total: f64 = pyramid.levels[0].area.iter().sum();
+    let mut out = Vec::new();
+    for (s, level) in pyramid.levels.iter().enumerate().skip(1) {
+        for k in 0..level.len() {
+            let frac = level.area[k] / total;
+            if frac < params.min_area || frac > params.max_area {
+                continue;
+            }
+            let sal = saliency(level, k);
+            if params.rule.passes(&sal) {
+                out.push(Candidate {
+                    level: s,
+                    node: k as u32,
+                    saliency: sal,
+                    area_fraction: frac,
+                });
+            }
+        }
+    }
+    out
+}

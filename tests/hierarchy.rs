@@ -1,0 +1,327 @@
+//! The hierarchy: ALGORITHM.md §10 tests 1–3, determinism, the partition, and the CLI.
+
+use super::common::{run, sample, tempdir};
+use hagg::aggregate::stats::Rescale;
+use hagg::aggregate::{fine_level, Pyramid, PyramidConfig};
+use hagg::pipeline::{features, segment, FeaturesConfig, NoProgress, SegmentConfig};
+use hagg::synthetic::{self, Rng};
+
+fn iou(mask: &[u32], order: &[u32], truth: &[i32], part: i32) -> f64 {
+    let in_mask: std::collections::HashSet<u32> = mask.iter().map(|&s| order[s as usize]).collect();
+    let inter = in_mask
+        .iter()
+        .filter(|&&i| truth[i as usize] == part)
+        .count();
+    let part_n = truth.iter().filter(|&&t| t == part).count();
+    inter as f64 / (in_mask.len() + part_n - inter) as f64
+}
+
+/// Runs `segment` on a scene; returns the best refined IoU per part and the worst straddle (the
+/// smaller share of a feature's mask lying on either side of the junction).
+fn parts_found(parts: &[synthetic::Primitive], n: usize, s2: f64) -> (Vec<f64>, f64) {
+    let scene = synthetic::scene(parts, n, 0.0, 3);
+    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let mut config = SegmentConfig::default();
+    config.detect.max_area = s2;
+    let seg = segment(&cloud, &config, &NoProgress);
+    let order = &seg.features.order;
+    let best: Vec<f64> = (0..parts.len() as i32)
+        .map(|p| {
+            seg.masks
+                .iter()
+                .map(|m| iou(m, order, &scene.labels, p))
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    let straddle = seg
+        .masks
+        .iter()
+        .map(|m| {
+            let on0 = m
+                .iter()
+                .filter(|&&s| scene.labels[order[s as usize] as usize] == 0)
+                .count();
+            on0.min(m.len() - on0) as f64 / m.len().max(1) as f64
+        })
+        .fold(0.0, f64::max);
+    (best, straddle)
+}
+
+#[test]
+fn snowman_parts_separate() {
+    let (best, straddle) = parts_found(&synthetic::snowman(), 40_000, 0.8);
+    assert!(best.iter().all(|&b| b >= 0.9), "best IoU per part {best:?}");
+    assert!(
+        straddle <= 0.1,
+        "a feature straddles the junction: {straddle}"
+    );
+    // With the paper's s2 = 0.5 the small sphere is still found.
+    let (best, _) = parts_found(&synthetic::snowman(), 40_000, 0.5);
+    assert!(best[1] >= 0.9, "small sphere at s2 = 0.5: {best:?}");
+}
+
+#[test]
+fn sphere_on_cube_separates_the_sphere() {
+    let (best, straddle) = parts_found(&synthetic::sphere_on_cube(), 40_000, 0.75);
+    assert!(best[1] >= 0.9, "sphere IoU {best:?}");
+    assert!(straddle <= 0.1, "{straddle}");
+}
+
+fn pyramid(n: usize, rescale: Rescale, degree_cap: f64) -> (Pyramid, hagg::pipeline::Features) {
+    let scene = synthetic::scene(&synthetic::snowman(), n, 0.0, 5);
+    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let f = features(&cloud, &FeaturesConfig::default(), &NoProgress);
+    let w = hagg::similarity::edge_weights(&f.graph, &f.geometry, &Default::default());
+    let fine = fine_level(&f.graph, &w, &f.geometry, &f.xyz);
+    let config = PyramidConfig {
+        rescale,
+        degree_cap,
+        ..Default::default()
+    };
+    (Pyramid::build_from(fine, &config), f)
+}
+
+#[test]
+fn hierarchy_invariants() {
+    let (p, _) = pyramid(30_000, Rescale::default_factors(1.0, 1.0), 64.0);
+    assert!(p.top() >= 5, "{} levels", p.top());
+    let total: f64 = p.levels[0].area.iter().sum();
+    for (s, level) in p.levels.iter().enumerate() {
+        let a: f64 = level.area.iter().sum();
+        assert!(
+            (a - total).abs() <= 1e-12 * total,
+            "level {s}: area {a} vs {total}"
+        );
+        let w = &level.coupling;
+        for k in 0..level.len() {
+            let (ls, vs) = w.row(k);
+            for (&l, &v) in ls.iter().zip(vs) {
+                let (ks, kv) = w.row(l as usize);
+                let at = ks.binary_search(&(k as u32)).expect("mirrored entry");
+                assert_eq!(
+                    v.to_bits(),
+                    kv[at].to_bits(),
+                    "level {s}: W not bitwise symmetric"
+                );
+            }
+        }
+        assert!(
+            level.mean_degree() <= 64.0,
+            "level {s}: mean degree {}",
+            level.mean_degree()
+        );
+    }
+    for (s, pm) in p.interp.iter().enumerate() {
+        for i in 0..pm.rows() {
+            let sum: f64 = pm.row(i).1.iter().sum();
+            assert!((sum - 1.0).abs() <= 1e-12, "P^{s} row {i} sums to {sum}");
+        }
+    }
+    for r in &p.reports[1..] {
+        let prev = p.reports[r.level - 1].nodes;
+        if prev > 1000 {
+            assert!(
+                (0.15..=0.6).contains(&r.ratio),
+                "level {}: ratio {}",
+                r.level,
+                r.ratio
+            );
+        }
+    }
+}
+
+#[test]
+fn galerkin_is_exact_without_rescale() {
+    let (p, _) = pyramid(20_000, Rescale::None, 0.0);
+    let w0 = &p.levels[0].coupling;
+    let n0 = p.levels[0].len();
+    let mut rng = Rng::new(9);
+    let mut checked = 0;
+    for m in 2..=6.min(p.top()) {
+        for _ in 0..4 {
+            let k = rng.below(p.levels[m].len());
+            // u = P⁰ ⋯ P^{m−1} e_k, dense on level 0.
+            let mut u = vec![0.0f64; p.levels[m].len()];
+            u[k] = 1.0;
+            for s in (0..m).rev() {
+                let pm = &p.interp[s];
+                u = (0..pm.rows())
+                    .map(|i| {
+                        let (cs, vs) = pm.row(i);
+                        cs.iter().zip(vs).map(|(&c, &v)| v * u[c as usize]).sum()
+                    })
+                    .collect();
+            }
+            assert_eq!(u.len(), n0);
+            let mut uwu = 0.0;
+            let mut du = 0.0;
+            for i in 0..n0 {
+                let (js, ws) = w0.row(i);
+                let d: f64 = ws.iter().sum();
+                du += d * u[i];
+                for (&j, &w) in js.iter().zip(ws) {
+                    uwu += w * u[i] * u[j as usize];
+                }
+            }
+            let internal = p.levels[m].internal[k];
+            assert!(
+                (0.5 * uwu - 0.5 * internal).abs() <= 1e-9 * internal.abs().max(1e-300),
+                "level {m} node {k}: ½uᵀWu {} vs ½I {}",
+                0.5 * uwu,
+                0.5 * internal
+            );
+            // Σ_{l≠k} W^m_kl = uᵀLu + Σ d_i u_i (1 − u_i) = Σ d_i u_i − uᵀWu.
+            let cut = p.levels[m].cut(k);
+            let expect = du - uwu;
+            assert!(
+                (cut - expect).abs() <= 1e-9 * cut.abs().max(1e-12),
+                "level {m} node {k}: cut {cut} vs {expect}"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 16, "{checked} aggregates checked");
+}
+
+#[test]
+fn segmentation_is_a_deterministic_partition() {
+    let scene = synthetic::scene(&synthetic::snowman(), 20_000, 0.002, 8);
+    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let run_with = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let seg = segment(&cloud, &SegmentConfig::default(), &NoProgress);
+                (seg.label, seg.feature)
+            })
+    };
+    let (l1, f1) = run_with(1);
+    let (l2, f2) = run_with(2);
+    assert_eq!(l1, l2);
+    assert_eq!(f1, f2);
+    // Dense ids, every valid point labelled, sizes non-increasing with the id.
+    let max = *l1.iter().max().unwrap();
+    let mut sizes = vec![0usize; max as usize + 1];
+    for &l in &l1 {
+        assert!(l >= 0);
+        sizes[l as usize] += 1;
+    }
+    assert!(sizes.iter().all(|&s| s > 0));
+    assert!(sizes.windows(2).all(|w| w[0] >= w[1]), "{sizes:?}");
+}
+
+#[test]
+fn segment_cli_writes_labels_and_scores_them() {
+    let dir = tempdir("segment-cli");
+    let out = dir.join("b9.ply");
+    let report = dir.join("b9.json");
+    let (code, _, err) = run(&[
+        &"segment",
+        &sample("b9_training.ply"),
+        &"-o",
+        &out,
+        &"--report",
+        &report,
+        &"--levels",
+        &"2,3",
+        &"-q",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let names: Vec<String> = {
+        let c = hagg::io::read(&out).unwrap();
+        hagg::io::vertex_columns(&c)
+            .unwrap()
+            .into_iter()
+            .map(|(n, _)| n)
+            .collect()
+    };
+    for want in [
+        "label_input",
+        "nx",
+        "curvature",
+        "feature",
+        "label",
+        "level_2",
+        "level_3",
+    ] {
+        assert!(
+            names.iter().any(|n| n == want),
+            "{want} missing from {names:?}"
+        );
+    }
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert!(v["levels"].as_array().unwrap().len() >= 4);
+    assert!(v["segments"].as_u64().unwrap() >= 1);
+    // The input's own classification against itself scores 1; hagg's labels score something real.
+    let (code, outp, err) = run(&[
+        &"score",
+        &out,
+        &"--truth",
+        &sample("b9_training.ply"),
+        &"--truth-property",
+        &"label",
+        &"--property",
+        &"label_input",
+        &"--ignore",
+        &"-1",
+        &"--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let s: serde_json::Value = serde_json::from_str(&outp).unwrap();
+    assert!((s["ari"].as_f64().unwrap() - 1.0).abs() < 1e-12);
+    let (code, outp, err) = run(&[
+        &"score",
+        &out,
+        &"--truth",
+        &sample("b9_training.ply"),
+        &"--truth-property",
+        &"label",
+        &"--ignore",
+        &"-1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        outp.contains("adjusted Rand index") && outp.contains("best IoU"),
+        "{outp}"
+    );
+    let (code, _, err) = run(&[
+        &"score",
+        &out,
+        &"--truth",
+        &sample("armadillo.ply"),
+        &"--truth-property",
+        &"label",
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("same points"), "{err}");
+}
+
+#[test]
+fn bad_hierarchy_parameters_are_refused() {
+    let dir = tempdir("segment-params");
+    let out = dir.join("o.ply");
+    let input = sample("b9_training.ply");
+    for (args, needle) in [
+        (vec!["--s1", "0.6", "--s2", "0.5"], "--s1"),
+        (vec!["--alpha", "-1"], "--alpha"),
+        (vec!["--k", "2"], "--k"),
+        (vec!["--eta", "1.5"], "--eta"),
+        (vec!["--delta1", "0.7"], "--delta1"),
+        (vec!["--theta", "0"], "--theta"),
+    ] {
+        let mut all: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"segment", &input, &"-o", &out];
+        for a in &args {
+            all.push(a);
+        }
+        let (code, _, err) = run(&all);
+        assert_ne!(code, 0, "{args:?}");
+        assert!(
+            err.contains(needle) && err.lines().count() == 1,
+            "{args:?}: {err}"
+        );
+    }
+    assert!(!out.exists());
+}
