@@ -447,7 +447,7 @@ pub struct FeatureReport {
 /// The result of `segment`.
 #[derive(Debug)]
 pub struct Segmentation {
-    /// Graph, geometry and their report.
+    /// Geometry and its report (its graph became the pyramid's level 0 and is empty here).
     pub features: Features,
     /// Per level: nodes, ratio, degree, seconds.
     pub levels: Vec<crate::aggregate::LevelReport>,
@@ -477,7 +477,7 @@ pub fn segment(
 ) -> Segmentation {
     use crate::aggregate::{fine_level, Pyramid};
     use crate::extract::{detect, partition, refine};
-    let features = features(cloud, &config.features, progress);
+    let mut features = features(cloud, &config.features, progress);
     let mut timings = Vec::new();
     let mut clock = Instant::now();
     let mut lap = |stage: &'static str, timings: &mut Vec<Timing>| {
@@ -490,8 +490,9 @@ pub fn segment(
     progress.start("hierarchy", 1);
     let weights =
         crate::similarity::edge_weights(&features.graph, &features.geometry, &config.similarity);
-    let fine = fine_level(&features.graph, &weights, &features.geometry, &features.xyz);
-    drop(weights);
+    // Level 0 is the fine graph itself: `Segmentation::features.graph` is left empty.
+    let graph = std::mem::take(&mut features.graph);
+    let fine = fine_level(graph, weights, &features.geometry, &features.xyz);
     lap("similarity", &mut timings);
     let pyramid = Pyramid::build_from(fine, &config.pyramid);
     lap("pyramid", &mut timings);

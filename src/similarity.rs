@@ -60,8 +60,8 @@ pub fn kappa(geometry: &Geometry, i: usize) -> f64 {
 /// Computes ω for every edge of `graph`.
 ///
 /// # Complexity
-/// O(E), parallel over rows; deterministic (each undirected edge is computed once, from its
-/// smaller end, and mirrored).
+/// O(E), parallel over rows; deterministic, and bitwise symmetric (each entry is computed from
+/// its edge's smaller end).
 pub fn edge_weights(
     graph: &NeighborGraph,
     geometry: &Geometry,
@@ -85,68 +85,50 @@ pub fn edge_weights(
         let concave = if same { -1.0 } else { 1.0 };
         (k, (1.0 + params.lambda * concave * theta as f64).max(0.0))
     };
-    let upper: Vec<(f64, f64)> = (0..n)
+    // Terms per CSR entry, each computed from the edge's smaller end so (i, j) and (j, i) are
+    // the same bits.
+    let entry_terms: Vec<(f64, f64)> = (0..n)
         .into_par_iter()
         .with_min_len(1 << 12)
         .flat_map_iter(|i| {
-            graph
-                .neighbors(i)
-                .iter()
-                .filter(move |&&j| j as usize > i)
-                .map(move |&j| terms(i, j as usize))
+            graph.neighbors(i).iter().map(move |&j| {
+                let j = j as usize;
+                terms(i.min(j), i.max(j))
+            })
         })
         .collect();
-    let m = upper.len().max(1) as f64;
-    // Fixed-order sums (deterministic): chunked partial sums added in order.
-    let sum = |f: fn(&(f64, f64)) -> f64| -> f64 {
-        upper
-            .par_chunks(1 << 14)
-            .map(|c| c.iter().map(f).sum::<f64>())
-            .collect::<Vec<f64>>()
-            .iter()
-            .sum()
-    };
-    let mean_kappa = (sum(|t| t.0) / m).max(1e-30);
-    let mean_xi = (sum(|t| t.1) / m).max(1e-30);
-    let weight = |t: &(f64, f64)| {
-        (-params.alpha * (params.eta * t.0 / mean_kappa + (1.0 - params.eta) * t.1 / mean_xi)).exp()
-    };
-    let upper_w: Vec<f64> = upper.par_iter().map(weight).collect();
-    // Where each row's upper entries start in `upper`.
-    let mut start = Vec::with_capacity(n + 1);
-    start.push(0usize);
-    for i in 0..n {
-        let above = graph
-            .neighbors(i)
-            .iter()
-            .filter(|&&j| j as usize > i)
-            .count();
-        start.push(start[i] + above);
-    }
-    let omega: Vec<f64> = (0..n)
+    // Means over undirected edges (the entries with j > i), in a fixed order.
+    let (sum_k, sum_x, m) = (0..n)
         .into_par_iter()
         .with_min_len(1 << 12)
-        .flat_map_iter(|i| {
-            let row = graph.neighbors(i);
-            let start = &start;
-            let upper_w = &upper_w;
-            let mut next_upper = start[i];
-            row.iter()
-                .map(move |&j| {
-                    let j = j as usize;
-                    if j > i {
-                        let w = upper_w[next_upper];
-                        next_upper += 1;
-                        w
-                    } else {
-                        // Entry (j, i) of row j, j < i: its index among row j's upper entries.
-                        let rj = graph.neighbors(j);
-                        let pos = rj.partition_point(|&x| (x as usize) < i);
-                        let first_upper = rj.partition_point(|&x| (x as usize) <= j);
-                        upper_w[start[j] + pos - first_upper]
-                    }
-                })
-                .collect::<Vec<f64>>()
+        .map(|i| {
+            let (a, b) = (graph.offsets[i], graph.offsets[i + 1]);
+            let mut acc = (0.0f64, 0.0f64, 0usize);
+            for e in a..b {
+                if graph.targets[e] as usize > i {
+                    acc.0 += entry_terms[e].0;
+                    acc.1 += entry_terms[e].1;
+                    acc.2 += 1;
+                }
+            }
+            acc
+        })
+        .collect::<Vec<_>>()
+        .chunks(1 << 14)
+        .map(|c| {
+            c.iter()
+                .fold((0.0, 0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2))
+        })
+        .fold((0.0, 0.0, 0usize), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+    let m = m.max(1) as f64;
+    let mean_kappa = (sum_k / m).max(1e-30);
+    let mean_xi = (sum_x / m).max(1e-30);
+    let omega: Vec<f64> = entry_terms
+        .par_iter()
+        .with_min_len(1 << 14)
+        .map(|t| {
+            (-params.alpha * (params.eta * t.0 / mean_kappa + (1.0 - params.eta) * t.1 / mean_xi))
+                .exp()
         })
         .collect();
     EdgeWeights {

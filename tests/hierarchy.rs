@@ -72,7 +72,7 @@ fn pyramid(n: usize, rescale: Rescale, degree_cap: f64) -> (Pyramid, hagg::pipel
     let cloud = synthetic::to_cloud(&scene.sample, false);
     let f = features(&cloud, &FeaturesConfig::default(), &NoProgress);
     let w = hagg::similarity::edge_weights(&f.graph, &f.geometry, &Default::default());
-    let fine = fine_level(&f.graph, &w, &f.geometry, &f.xyz);
+    let fine = fine_level(f.graph.clone(), w, &f.geometry, &f.xyz);
     let config = PyramidConfig {
         rescale,
         degree_cap,

@@ -29,40 +29,40 @@ type CoarseRow = (Vec<u32>, Vec<f64>, Vec<f64>, f64, f64);
 /// linear in N for bounded degrees. Parallel over coarse rows; each row sums in a fixed order, and
 /// the lower triangle is copied from the upper so the result is symmetric to the bit.
 pub fn galerkin(level: &Level, p: &SparseRows, pt: &SparseRows, coarse: usize) -> CoarseGraph {
+    let implicit_count = level.count.is_empty();
     let rows: Vec<CoarseRow> = (0..coarse)
         .into_par_iter()
         .with_min_len(64)
         .map_init(
-            || {
-                (
-                    vec![0.0f64; coarse],
-                    vec![0.0f64; coarse],
-                    vec![false; coarse],
-                    Vec::<u32>::new(),
-                )
-            },
-            |(acc_w, acc_c, seen, touched), k| {
+            // One interleaved accumulator per coarse node: [coupling, count]. All contributions
+            // are positive, so an entry that is still zero has not been touched.
+            || (vec![[0.0f64; 2]; coarse], Vec::<u32>::new()),
+            |(acc, touched), k| {
                 touched.clear();
                 let (children, pk) = pt.row(k);
                 for (&i, &p_ik) in children.iter().zip(pk) {
                     let i = i as usize;
                     let mut add = |j: usize, w: f64, c: f64| {
-                        let (ls, pls) = p.row(j);
-                        for (&l, &p_jl) in ls.iter().zip(pls) {
-                            let l = l as usize;
-                            if !seen[l] {
-                                seen[l] = true;
+                        let (a, b) = (p.offsets[j], p.offsets[j + 1]);
+                        let (wk, ck) = (p_ik * w, p_ik * c);
+                        for e in a..b {
+                            let l = p.cols[e] as usize;
+                            let p_jl = p.vals[e];
+                            let slot = &mut acc[l];
+                            if slot[0] == 0.0 && slot[1] == 0.0 {
                                 touched.push(l as u32);
                             }
-                            acc_w[l] += p_ik * w * p_jl;
-                            acc_c[l] += p_ik * c * p_jl;
+                            slot[0] += wk * p_jl;
+                            slot[1] += ck * p_jl;
                         }
                     };
-                    add(i, level.internal[i], level.count_internal[i]);
-                    let (js, ws) = level.coupling.row(i);
-                    let base = level.coupling.offsets[i];
-                    for (t, (&j, &w)) in js.iter().zip(ws).enumerate() {
-                        add(j as usize, w, level.count[base + t]);
+                    if level.internal[i] > 0.0 || level.count_internal[i] > 0.0 {
+                        add(i, level.internal[i], level.count_internal[i]);
+                    }
+                    let (a, b) = (level.coupling.offsets[i], level.coupling.offsets[i + 1]);
+                    for e in a..b {
+                        let c = if implicit_count { 1.0 } else { level.count[e] };
+                        add(level.coupling.cols[e] as usize, level.coupling.vals[e], c);
                     }
                 }
                 touched.sort_unstable();
@@ -72,17 +72,16 @@ pub fn galerkin(level: &Level, p: &SparseRows, pt: &SparseRows, coarse: usize) -
                 let (mut diag_w, mut diag_c) = (0.0, 0.0);
                 for &l in touched.iter() {
                     let l = l as usize;
+                    let [sw, sc] = acc[l];
                     if l == k {
-                        diag_w = acc_w[l];
-                        diag_c = acc_c[l];
-                    } else if acc_w[l] > 0.0 || acc_c[l] > 0.0 {
+                        diag_w = sw;
+                        diag_c = sc;
+                    } else {
                         cols.push(l as u32);
-                        w.push(acc_w[l]);
-                        c.push(acc_c[l]);
+                        w.push(sw);
+                        c.push(sc);
                     }
-                    acc_w[l] = 0.0;
-                    acc_c[l] = 0.0;
-                    seen[l] = false;
+                    acc[l] = [0.0, 0.0];
                 }
                 (cols, w, c, diag_w, diag_c)
             },

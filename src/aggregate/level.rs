@@ -92,7 +92,8 @@ impl SparseRows {
 pub struct Level {
     /// Off-diagonal couplings w̄_kl, after the rescale of §3.2.
     pub coupling: SparseRows,
-    /// Fuzzy boundary-edge counts, aligned with `coupling` entries (never rescaled).
+    /// Fuzzy boundary-edge counts, aligned with `coupling` entries (never rescaled); empty means
+    /// every entry counts 1 (level 0, where it would only repeat the adjacency).
     pub count: Vec<f64>,
     /// Internal weight I_k (the Galerkin diagonal).
     pub internal: Vec<f64>,
@@ -134,6 +135,26 @@ impl Level {
     /// Σ_l w̄_kl, the coupling to the rest (the coarse Laplacian's diagonal).
     pub fn cut(&self, k: usize) -> f64 {
         self.coupling.row(k).1.iter().sum()
+    }
+
+    /// The count of coupling entry `e` (1 when counts are implicit).
+    #[inline]
+    pub fn count_at(&self, e: usize) -> f64 {
+        if self.count.is_empty() {
+            1.0
+        } else {
+            self.count[e]
+        }
+    }
+
+    /// Σ_l Cnt_kl, the fuzzy number of boundary edges.
+    pub fn cut_count(&self, k: usize) -> f64 {
+        let (a, b) = (self.coupling.offsets[k], self.coupling.offsets[k + 1]);
+        if self.count.is_empty() {
+            (b - a) as f64
+        } else {
+            self.count[a..b].iter().sum()
+        }
     }
 
     /// Mean number of couplings per node.

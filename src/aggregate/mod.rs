@@ -82,10 +82,11 @@ pub struct Pyramid {
 
 /// Level 0 from the fine graph, its weights and geometry (§1, §3.1: f = κ_H / μ_κ).
 ///
-/// `area`: vertex areas for meshes, `None` for point sets (each point has area 1).
+/// Takes the graph and weights by value: level 0 is the fine graph, not a copy of it. Areas are
+/// the geometry's vertex areas for meshes, 1 per point for point sets.
 pub fn fine_level(
-    graph: &NeighborGraph,
-    weights: &EdgeWeights,
+    graph: NeighborGraph,
+    weights: EdgeWeights,
     geometry: &Geometry,
     xyz: &[Vec3],
 ) -> Level {
@@ -99,11 +100,11 @@ pub fn fine_level(
         .collect();
     Level {
         coupling: SparseRows {
-            offsets: graph.offsets.clone(),
-            cols: graph.targets.clone(),
-            vals: weights.omega.clone(),
+            offsets: graph.offsets,
+            cols: graph.targets,
+            vals: weights.omega,
         },
-        count: vec![1.0; graph.targets.len()],
+        count: Vec::new(),
         internal: vec![0.0; n],
         count_internal: vec![0.0; n],
         m2: f.iter().map(|x| x * x).collect(),
@@ -281,7 +282,7 @@ fn prune(level: &mut Level) {
             if keep(k, e) {
                 cols.push(level.coupling.cols[e]);
                 vals.push(level.coupling.vals[e]);
-                counts.push(level.count[e]);
+                counts.push(level.count_at(e));
             }
         }
         rows.push((cols, vals));

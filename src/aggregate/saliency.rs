@@ -21,10 +21,7 @@ pub fn saliency(level: &Level, k: usize) -> Saliency {
     } else {
         f64::INFINITY
     };
-    let (ci, ce) = (level.count_internal[k], {
-        let (a, b) = (level.coupling.offsets[k], level.coupling.offsets[k + 1]);
-        level.count[a..b].iter().sum::<f64>()
-    });
+    let (ci, ce) = (level.count_internal[k], level.cut_count(k));
     let contrast = if ci <= 0.0 || internal <= 0.0 {
         f64::INFINITY
     } else if ce <= 0.0 {
