@@ -104,10 +104,10 @@ pub fn edge_weights(
         .map(|i| {
             let (a, b) = (graph.offsets[i], graph.offsets[i + 1]);
             let mut acc = (0.0f64, 0.0f64, 0usize);
-            for e in a..b {
-                if graph.targets[e] as usize > i {
-                    acc.0 += entry_terms[e].0;
-                    acc.1 += entry_terms[e].1;
+            for (&j, t) in graph.targets[a..b].iter().zip(&entry_terms[a..b]) {
+                if j as usize > i {
+                    acc.0 += t.0;
+                    acc.1 += t.1;
                     acc.2 += 1;
                 }
             }
