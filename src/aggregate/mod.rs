@@ -153,7 +153,10 @@ impl Pyramid {
                 .collect();
             let coarse_of = coarsen::select_seeds(cur, &keys, config.coarsen.theta);
             let coarse = coarse_of.iter().filter(|&&c| c != u32::MAX).count();
-            if coarse as f64 > config.stall_ratio * n as f64 {
+            // Isolated nodes (a mesh's unreferenced vertices, detached components already
+            // collapsed) stay singleton seeds forever; the stall test counts the others only.
+            let isolated = (0..n).filter(|&i| cur.coupling.row(i).0.is_empty()).count();
+            if (coarse - isolated) as f64 > config.stall_ratio * (n - isolated) as f64 {
                 break;
             }
             let p = coarsen::interpolation(cur, &coarse_of, &config.coarsen);
