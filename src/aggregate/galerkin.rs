@@ -30,63 +30,70 @@ type CoarseRow = (Vec<u32>, Vec<f64>, Vec<f64>, f64, f64);
 /// the lower triangle is copied from the upper so the result is symmetric to the bit.
 pub fn galerkin(level: &Level, p: &SparseRows, pt: &SparseRows, coarse: usize) -> CoarseGraph {
     let implicit_count = level.count.is_empty();
-    let rows: Vec<CoarseRow> = (0..coarse)
+    // A dense scatter array per chunk of coarse rows (allocating one per rayon split would
+    // zero N_{s+1} entries thousands of times: measured 5.8× the time for 4× the points).
+    let chunk = (coarse / (8 * rayon::current_num_threads().max(1))).max(256);
+    let chunks: Vec<Vec<CoarseRow>> = (0..coarse.div_ceil(chunk))
         .into_par_iter()
-        .with_min_len(64)
-        .map_init(
+        .map(|c| {
             // One interleaved accumulator per coarse node: [coupling, count]. All contributions
             // are positive, so an entry that is still zero has not been touched.
-            || (vec![[0.0f64; 2]; coarse], Vec::<u32>::new()),
-            |(acc, touched), k| {
-                touched.clear();
-                let (children, pk) = pt.row(k);
-                for (&i, &p_ik) in children.iter().zip(pk) {
-                    let i = i as usize;
-                    let mut add = |j: usize, w: f64, c: f64| {
-                        let (a, b) = (p.offsets[j], p.offsets[j + 1]);
-                        let (wk, ck) = (p_ik * w, p_ik * c);
-                        for e in a..b {
-                            let l = p.cols[e] as usize;
-                            let p_jl = p.vals[e];
-                            let slot = &mut acc[l];
-                            if slot[0] == 0.0 && slot[1] == 0.0 {
-                                touched.push(l as u32);
+            let mut acc = vec![[0.0f64; 2]; coarse];
+            let mut touched: Vec<u32> = Vec::new();
+            let (acc, touched) = (&mut acc, &mut touched);
+            (c * chunk..((c + 1) * chunk).min(coarse))
+                .map(|k| {
+                    touched.clear();
+                    let (children, pk) = pt.row(k);
+                    for (&i, &p_ik) in children.iter().zip(pk) {
+                        let i = i as usize;
+                        let mut add = |j: usize, w: f64, c: f64| {
+                            let (a, b) = (p.offsets[j], p.offsets[j + 1]);
+                            let (wk, ck) = (p_ik * w, p_ik * c);
+                            for e in a..b {
+                                let l = p.cols[e] as usize;
+                                let p_jl = p.vals[e];
+                                let slot = &mut acc[l];
+                                if slot[0] == 0.0 && slot[1] == 0.0 {
+                                    touched.push(l as u32);
+                                }
+                                slot[0] += wk * p_jl;
+                                slot[1] += ck * p_jl;
                             }
-                            slot[0] += wk * p_jl;
-                            slot[1] += ck * p_jl;
+                        };
+                        if level.internal[i] > 0.0 || level.count_internal[i] > 0.0 {
+                            add(i, level.internal[i], level.count_internal[i]);
                         }
-                    };
-                    if level.internal[i] > 0.0 || level.count_internal[i] > 0.0 {
-                        add(i, level.internal[i], level.count_internal[i]);
+                        let (a, b) = (level.coupling.offsets[i], level.coupling.offsets[i + 1]);
+                        for e in a..b {
+                            let c = if implicit_count { 1.0 } else { level.count[e] };
+                            add(level.coupling.cols[e] as usize, level.coupling.vals[e], c);
+                        }
                     }
-                    let (a, b) = (level.coupling.offsets[i], level.coupling.offsets[i + 1]);
-                    for e in a..b {
-                        let c = if implicit_count { 1.0 } else { level.count[e] };
-                        add(level.coupling.cols[e] as usize, level.coupling.vals[e], c);
+                    touched.sort_unstable();
+                    let mut cols = Vec::with_capacity(touched.len());
+                    let mut w = Vec::with_capacity(touched.len());
+                    let mut c = Vec::with_capacity(touched.len());
+                    let (mut diag_w, mut diag_c) = (0.0, 0.0);
+                    for &l in touched.iter() {
+                        let l = l as usize;
+                        let [sw, sc] = acc[l];
+                        if l == k {
+                            diag_w = sw;
+                            diag_c = sc;
+                        } else {
+                            cols.push(l as u32);
+                            w.push(sw);
+                            c.push(sc);
+                        }
+                        acc[l] = [0.0, 0.0];
                     }
-                }
-                touched.sort_unstable();
-                let mut cols = Vec::with_capacity(touched.len());
-                let mut w = Vec::with_capacity(touched.len());
-                let mut c = Vec::with_capacity(touched.len());
-                let (mut diag_w, mut diag_c) = (0.0, 0.0);
-                for &l in touched.iter() {
-                    let l = l as usize;
-                    let [sw, sc] = acc[l];
-                    if l == k {
-                        diag_w = sw;
-                        diag_c = sc;
-                    } else {
-                        cols.push(l as u32);
-                        w.push(sw);
-                        c.push(sc);
-                    }
-                    acc[l] = [0.0, 0.0];
-                }
-                (cols, w, c, diag_w, diag_c)
-            },
-        )
+                    (cols, w, c, diag_w, diag_c)
+                })
+                .collect()
+        })
         .collect();
+    let rows: Vec<CoarseRow> = chunks.into_iter().flatten().collect();
     let mut internal = Vec::with_capacity(coarse);
     let mut count_internal = Vec::with_capacity(coarse);
     let mut coupling_rows = Vec::with_capacity(coarse);
