@@ -74,6 +74,29 @@ pub struct Timing {
     pub seconds: f64,
 }
 
+/// Wall-clock laps: each `lap` records the time since the previous one.
+struct Laps {
+    clock: Instant,
+    timings: Vec<Timing>,
+}
+
+impl Laps {
+    fn start() -> Laps {
+        Laps {
+            clock: Instant::now(),
+            timings: Vec::new(),
+        }
+    }
+
+    fn lap(&mut self, stage: &'static str) {
+        self.timings.push(Timing {
+            stage,
+            seconds: self.clock.elapsed().as_secs_f64(),
+        });
+        self.clock = Instant::now();
+    }
+}
+
 /// Degree statistics of the fine graph.
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct GraphReport {
@@ -185,15 +208,7 @@ pub fn morton_order(cloud: &PointCloud) -> Vec<u32> {
 /// O(N k_max log N) for the k-NN search (k_max = max(k, geom_k)), O(N k²) for the union;
 /// memory O(N k) (neighbour lists beyond k are consumed block by block).
 pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Progress) -> Features {
-    let mut timings = Vec::new();
-    let mut clock = Instant::now();
-    let mut lap = |stage: &'static str, timings: &mut Vec<Timing>| {
-        timings.push(Timing {
-            stage,
-            seconds: clock.elapsed().as_secs_f64(),
-        });
-        clock = Instant::now();
-    };
+    let mut laps = Laps::start();
     let mode = resolve_graph(cloud, config.graph).unwrap_or(GraphMode::Knn);
     let order = morton_order(cloud);
     let xyz: Vec<Vec3> = order.par_iter().map(|&i| cloud.xyz[i as usize]).collect();
@@ -201,7 +216,7 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
         .normals
         .as_ref()
         .map(|n| order.par_iter().map(|&i| n[i as usize]).collect());
-    lap("sort", &mut timings);
+    laps.lap("sort");
     let n = xyz.len();
     let (graph, geometry, mesh_diag, median_spacing) = match mode {
         GraphMode::Mesh => {
@@ -221,15 +236,15 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
             progress.start("mesh graph", 1);
             let (graph, mut diag) = graph::mesh::cotangent_graph(&xyz, &tris);
             diag.degenerate_triangles += dropped + cloud.degenerate_faces;
-            lap("graph", &mut timings);
+            laps.lap("graph");
             let geometry = geometry::mesh::estimate(&xyz, &tris, &graph, orient.as_deref());
             progress.finish();
-            lap("geometry", &mut timings);
+            laps.lap("geometry");
             (graph, geometry, Some(diag), None)
         }
         _ => {
             let index = KnnIndex::build(&xyz);
-            lap("index", &mut timings);
+            laps.lap("index");
             let k = config.k;
             let kg = config.geom_k;
             let kmax = k.max(kg);
@@ -269,10 +284,10 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
             });
             progress.finish();
             drop(index);
-            lap("neighbours+geometry", &mut timings);
+            laps.lap("neighbours+geometry");
             let graph = graph::knn::symmetric_union(n, k, &knn);
             drop(knn);
-            lap("graph", &mut timings);
+            laps.lap("graph");
             let degenerate = normals.iter().filter(|v| v[0].is_nan()).count();
             let mut spacing: Vec<f32> = nearest.into_iter().filter(|d| d.is_finite()).collect();
             let median = if spacing.is_empty() {
@@ -309,7 +324,7 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
             (GraphMode::Mesh, false) => "mesh winding",
             _ => "unoriented",
         },
-        timings,
+        timings: laps.timings,
     };
     Features {
         order,
@@ -478,24 +493,16 @@ pub fn segment(
     use crate::aggregate::{fine_level, Pyramid};
     use crate::extract::{detect, partition, refine};
     let mut features = features(cloud, &config.features, progress);
-    let mut timings = Vec::new();
-    let mut clock = Instant::now();
-    let mut lap = |stage: &'static str, timings: &mut Vec<Timing>| {
-        timings.push(Timing {
-            stage,
-            seconds: clock.elapsed().as_secs_f64(),
-        });
-        clock = Instant::now();
-    };
+    let mut laps = Laps::start();
     progress.start("hierarchy", 1);
     let weights =
         crate::similarity::edge_weights(&features.graph, &features.geometry, &config.similarity);
     // Level 0 is the fine graph itself: `Segmentation::features.graph` is left empty.
     let graph = std::mem::take(&mut features.graph);
     let fine = fine_level(graph, weights, &features.geometry, &features.xyz);
-    lap("similarity", &mut timings);
+    laps.lap("similarity");
     let pyramid = Pyramid::build_from(fine, &config.pyramid);
-    lap("pyramid", &mut timings);
+    laps.lap("pyramid");
     let candidates = detect::detect(&pyramid, &config.detect);
     let total: f64 = pyramid.levels[0].area.iter().sum();
     let delta2 = 1.0 - config.refine.delta;
@@ -530,7 +537,7 @@ pub fn segment(
             indicator,
         });
     }
-    lap("detect+refine", &mut timings);
+    laps.lap("detect+refine");
     let n = features.xyz.len();
     let m = config
         .partition_level
@@ -554,7 +561,7 @@ pub fn segment(
             )
         })
         .collect();
-    lap("partition", &mut timings);
+    laps.lap("partition");
     progress.finish();
     let detected = found
         .iter()
@@ -608,7 +615,7 @@ pub fn segment(
         feature,
         label,
         level_labels,
-        timings,
+        timings: laps.timings,
     }
 }
 

@@ -148,91 +148,31 @@ fn features(a: &FeaturesArgs, quiet: bool) -> Result<()> {
     let start = Instant::now();
     let config = config::features(a)?;
     let bars = progress::Bars::new(quiet);
-    bars.message("reading");
-    let t = Instant::now();
-    let cloud = io::read(&a.input)?;
-    let read_seconds = t.elapsed().as_secs_f64();
-    bars.finish();
-    if let Source::Ply(d) = &cloud.source {
-        if d.vertex.is_none() {
-            let names: Vec<&str> = d.elements.iter().map(|e| e.name.as_str()).collect();
-            anyhow::bail!(
-                "{}: no 'vertex' element (the file has: {})",
-                a.input.display(),
-                if names.is_empty() {
-                    "no elements".into()
-                } else {
-                    names.join(", ")
-                }
-            );
-        }
-    }
-    if cloud.is_empty() {
-        anyhow::bail!("{}: the file holds no points", a.input.display());
-    }
-    if cloud.valid_count() == 0 {
-        anyhow::bail!("{}: no point has finite coordinates", a.input.display());
-    }
+    let (cloud, read) = read_points(&a.input, &bars)?;
     let mode = pipeline::resolve_graph(&cloud, config.graph)?;
     let config = pipeline::FeaturesConfig {
         graph: mode,
         ..config
     };
     let mut result = pipeline::features(&cloud, &config, &bars);
-    result.report.timings.insert(
-        0,
-        pipeline::Timing {
-            stage: "read",
-            seconds: read_seconds,
-        },
-    );
-    bars.message("writing");
-    let t = Instant::now();
+    result.report.timings.insert(0, read);
     let columns = pipeline::feature_columns(&result, cloud.len());
-    let options = io::WriteOptions {
-        ascii: a.ascii,
-        comments: vec![format!(
-            "hagg {} features k={} geom_k={} graph={}",
-            env!("CARGO_PKG_VERSION"),
-            config.k,
-            config.geom_k,
-            if mode == pipeline::GraphMode::Mesh {
-                "mesh"
-            } else {
-                "knn"
-            }
-        )],
-    };
-    let summary = io::write_cloud(&a.output, &cloud, &columns, &options)?;
-    result.report.timings.push(pipeline::Timing {
-        stage: "write",
-        seconds: t.elapsed().as_secs_f64(),
-    });
-    bars.finish();
-    if let Some(png) = &a.png {
-        bars.message("drawing");
-        let t = Instant::now();
-        let config = crate::render::RenderConfig {
-            title: a
-                .output
-                .file_name()
-                .map(|n| n.to_string_lossy().to_string())
-                .unwrap_or_default(),
-            ..Default::default()
-        };
-        let image = crate::render::render(&cloud, &columns, &config)?;
-        io::write_png(png, image.width, image.height, &image.rgb)?;
-        result.report.timings.push(pipeline::Timing {
-            stage: "render",
-            seconds: t.elapsed().as_secs_f64(),
-        });
-        bars.finish();
-    }
-    for (from, to) in &summary.renamed {
-        if !quiet {
-            eprintln!("hagg: input property '{from}' kept as '{to}'");
-        }
-    }
+    let comment = format!(
+        "hagg {} features k={} geom_k={} graph={}",
+        env!("CARGO_PKG_VERSION"),
+        config.k,
+        config.geom_k,
+        result.report.graph.kind
+    );
+    let summary = write_outputs(
+        a,
+        &cloud,
+        &columns,
+        comment,
+        &bars,
+        quiet,
+        &mut result.report.timings,
+    )?;
     if let Some(path) = &a.report {
         let json = FeaturesJson {
             hagg: env!("CARGO_PKG_VERSION"),
@@ -251,6 +191,74 @@ fn features(a: &FeaturesArgs, quiet: bool) -> Result<()> {
         io::json::write(path, &json)?;
     }
     Ok(())
+}
+
+/// Reads the input of `features` or `segment`, refusing a file without usable points; returns
+/// the cloud and the read's timing.
+fn read_points(
+    input: &std::path::Path,
+    bars: &progress::Bars,
+) -> Result<(PointCloud, pipeline::Timing)> {
+    bars.message("reading");
+    let t = Instant::now();
+    let cloud = io::read(input)?;
+    let timing = pipeline::Timing {
+        stage: "read",
+        seconds: t.elapsed().as_secs_f64(),
+    };
+    bars.finish();
+    check_points(&cloud, input)?;
+    Ok((cloud, timing))
+}
+
+/// Writes the output cloud (and the picture, with --png), says which input properties were
+/// renamed, and appends the timings.
+fn write_outputs(
+    a: &FeaturesArgs,
+    cloud: &PointCloud,
+    columns: &[(String, crate::cloud::Column)],
+    comment: String,
+    bars: &progress::Bars,
+    quiet: bool,
+    timings: &mut Vec<pipeline::Timing>,
+) -> Result<io::WriteSummary> {
+    bars.message("writing");
+    let t = Instant::now();
+    let options = io::WriteOptions {
+        ascii: a.ascii,
+        comments: vec![comment],
+    };
+    let summary = io::write_cloud(&a.output, cloud, columns, &options)?;
+    timings.push(pipeline::Timing {
+        stage: "write",
+        seconds: t.elapsed().as_secs_f64(),
+    });
+    bars.finish();
+    if let Some(png) = &a.png {
+        bars.message("drawing");
+        let t = Instant::now();
+        let config = crate::render::RenderConfig {
+            title: a
+                .output
+                .file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default(),
+            ..Default::default()
+        };
+        let image = crate::render::render(cloud, columns, &config)?;
+        io::write_png(png, image.width, image.height, &image.rgb)?;
+        timings.push(pipeline::Timing {
+            stage: "render",
+            seconds: t.elapsed().as_secs_f64(),
+        });
+        bars.finish();
+    }
+    if !quiet {
+        for (from, to) in &summary.renamed {
+            eprintln!("hagg: input property '{from}' kept as '{to}'");
+        }
+    }
+    Ok(summary)
 }
 
 fn generate(a: &GenerateArgs) -> Result<()> {
@@ -313,28 +321,13 @@ fn segment(a: &SegmentArgs, quiet: bool) -> Result<()> {
     let start = Instant::now();
     let mut config = config::segment(a)?;
     let bars = progress::Bars::new(quiet);
-    bars.message("reading");
-    let t = Instant::now();
-    let cloud = io::read(&a.base.input)?;
-    let read_seconds = t.elapsed().as_secs_f64();
-    bars.finish();
-    check_points(&cloud, &a.base.input)?;
+    let (cloud, read) = read_points(&a.base.input, &bars)?;
     config.features.graph = pipeline::resolve_graph(&cloud, config.features.graph)?;
     let mut seg = pipeline::segment(&cloud, &config, &bars);
-    seg.features.report.timings.insert(
-        0,
-        pipeline::Timing {
-            stage: "read",
-            seconds: read_seconds,
-        },
-    );
-    bars.message("writing");
-    let t = Instant::now();
+    seg.features.report.timings.insert(0, read);
     let columns = pipeline::segment_columns(&seg, cloud.len());
     let h = &a.hierarchy;
-    let options = io::WriteOptions {
-        ascii: a.base.ascii,
-        comments: vec![format!(
+    let comment = format!(
             "hagg {} segment k={} geom_k={} graph={} alpha={} eta={} lambda={} rho={} varsigma={} theta={} s1={} s2={} delta1={} detect={:?} max_energy={} max_contrast={}",
             env!("CARGO_PKG_VERSION"),
             config.features.k,
@@ -342,32 +335,16 @@ fn segment(a: &SegmentArgs, quiet: bool) -> Result<()> {
             seg.features.report.graph.kind,
             h.alpha, h.eta, h.lambda, h.rho, h.varsigma, h.theta, h.s1, h.s2, h.delta1,
             h.detect, h.max_energy, h.max_contrast
-        )],
-    };
-    let summary = io::write_cloud(&a.base.output, &cloud, &columns, &options)?;
-    seg.features.report.timings.push(pipeline::Timing {
-        stage: "write",
-        seconds: t.elapsed().as_secs_f64(),
-    });
-    bars.finish();
-    if let Some(png) = &a.base.png {
-        let config = crate::render::RenderConfig {
-            title: a
-                .base
-                .output
-                .file_name()
-                .map(|n| n.to_string_lossy().to_string())
-                .unwrap_or_default(),
-            ..Default::default()
-        };
-        let image = crate::render::render(&cloud, &columns, &config)?;
-        io::write_png(png, image.width, image.height, &image.rgb)?;
-    }
-    if !quiet {
-        for (from, to) in &summary.renamed {
-            eprintln!("hagg: input property '{from}' kept as '{to}'");
-        }
-    }
+        );
+    let summary = write_outputs(
+        &a.base,
+        &cloud,
+        &columns,
+        comment,
+        &bars,
+        quiet,
+        &mut seg.features.report.timings,
+    )?;
     let segments = seg
         .label
         .iter()
