@@ -87,6 +87,21 @@ impl SparseRows {
     }
 }
 
+/// Sums the values of equal indices in `entries` (a sparse vector in any order, in which the
+/// summation order per index is the order given); returns it sorted by index. Stable sort: the
+/// result is a deterministic function of the input sequence.
+pub fn merge_sparse(mut entries: Vec<(u32, f64)>) -> Vec<(u32, f64)> {
+    entries.sort_by_key(|e| e.0);
+    let mut out: Vec<(u32, f64)> = Vec::with_capacity(entries.len());
+    for (i, v) in entries {
+        match out.last_mut() {
+            Some(last) if last.0 == i => last.1 += v,
+            _ => out.push((i, v)),
+        }
+    }
+    out
+}
+
 /// One level of the pyramid.
 #[derive(Debug, Clone, Default)]
 pub struct Level {

@@ -225,15 +225,7 @@ impl Pyramid {
                             acc.push((t, pv * w));
                         }
                     }
-                    acc.sort_by_key(|e| e.0);
-                    let mut out: Vec<(u32, f64)> = Vec::with_capacity(acc.len());
-                    for (t, w) in acc {
-                        match out.last_mut() {
-                            Some(last) if last.0 == t => last.1 += w,
-                            _ => out.push((t, w)),
-                        }
-                    }
-                    out
+                    level::merge_sparse(acc)
                 })
                 .collect();
         }

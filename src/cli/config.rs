@@ -8,6 +8,20 @@ use crate::io;
 use crate::pipeline::{FeaturesConfig, GraphMode};
 use crate::render::{RenderConfig, View};
 
+/// Refuses an output path that names the input.
+fn refuse_input_as_output(input: &std::path::Path, output: &std::path::Path) -> Result<()> {
+    if io::same_file(input, output) || input == output {
+        return Err(Error::Parameter {
+            name: "--output",
+            reason: format!(
+                "{} is the input file; hagg never overwrites its input",
+                output.display()
+            ),
+        });
+    }
+    Ok(())
+}
+
 /// Turns `hagg features` arguments into a validated config.
 ///
 /// # Errors
@@ -32,15 +46,7 @@ pub fn features(args: &FeaturesArgs) -> Result<FeaturesConfig> {
             ),
         });
     }
-    if io::same_file(&args.input, &args.output) || args.input == args.output {
-        return Err(Error::Parameter {
-            name: "--output",
-            reason: format!(
-                "{} is the input file; hagg never overwrites its input",
-                args.output.display()
-            ),
-        });
-    }
+    refuse_input_as_output(&args.input, &args.output)?;
     if let Some(p) = &args.png {
         if io::same_file(&args.input, p) || *p == args.input || *p == args.output {
             return Err(Error::Parameter {
@@ -99,15 +105,7 @@ fn size(s: &str) -> Result<(u32, u32)> {
 /// # Errors
 /// A malformed size, or an output path equal to the input.
 pub fn render(args: &RenderArgs) -> Result<RenderConfig> {
-    if io::same_file(&args.input, &args.output) || args.input == args.output {
-        return Err(Error::Parameter {
-            name: "--output",
-            reason: format!(
-                "{} is the input file; hagg never overwrites its input",
-                args.output.display()
-            ),
-        });
-    }
+    refuse_input_as_output(&args.input, &args.output)?;
     let (width, height) = size(&args.size)?;
     let views = match &args.views {
         Some(v) if !v.is_empty() => v.iter().map(|&x| view(x)).collect(),

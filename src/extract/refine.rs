@@ -65,14 +65,7 @@ pub fn refine(
                 fine.push((i, pv * v));
             }
         }
-        fine.sort_by_key(|e| e.0);
-        let mut merged: Vec<(u32, f64)> = Vec::with_capacity(fine.len());
-        for (i, v) in fine {
-            match merged.last_mut() {
-                Some(last) if last.0 == i => last.1 += v,
-                _ => merged.push((i, v)),
-            }
-        }
+        let merged = crate::aggregate::level::merge_sparse(fine);
         let mut values: HashMap<u32, f64> = merged.iter().map(|&(i, v)| (i, snap(v))).collect();
         let band: Vec<u32> = merged
             .iter()
