@@ -87,16 +87,17 @@ pub fn edge_weights(
     };
     // Terms per CSR entry, each computed from the edge's smaller end so (i, j) and (j, i) are
     // the same bits.
-    let entry_terms: Vec<(f64, f64)> = (0..n)
+    let mut entry_terms = vec![(0.0f64, 0.0f64); graph.targets.len()];
+    crate::graph::rows_mut(&mut entry_terms, &graph.offsets)
         .into_par_iter()
+        .enumerate()
         .with_min_len(1 << 12)
-        .flat_map_iter(|i| {
-            graph.neighbors(i).iter().map(move |&j| {
+        .for_each(|(i, row)| {
+            for (t, &j) in row.iter_mut().zip(graph.neighbors(i)) {
                 let j = j as usize;
-                terms(i.min(j), i.max(j))
-            })
-        })
-        .collect();
+                *t = terms(i.min(j), i.max(j));
+            }
+        });
     // Means over undirected edges (the entries with j > i), in a fixed order.
     let (sum_k, sum_x, m) = (0..n)
         .into_par_iter()

@@ -72,32 +72,64 @@ pub fn select_seeds(level: &Level, order_key: &[u64], theta: f64) -> Vec<u32> {
 /// non-seed from its adjacent seeds in proportion to its couplings to them, truncated (drop below
 /// τ_P of the row's largest, keep at most m_P) and renormalised so every row sums to 1.
 pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -> SparseRows {
-    let rows: Vec<(Vec<u32>, Vec<f64>)> = (0..level.len())
+    let n = level.len();
+    let chunk = (n / (8 * rayon::current_num_threads().max(1))).max(1024);
+    // Flat per-chunk output (no per-row allocation): entries and running row ends.
+    let chunks: Vec<(Vec<u32>, Vec<f64>, Vec<usize>)> = (0..n.div_ceil(chunk))
         .into_par_iter()
-        .with_min_len(1 << 10)
-        .map(|i| {
-            if coarse_of[i] != u32::MAX {
-                return (vec![coarse_of[i]], vec![1.0]);
+        .map(|c| {
+            let mut cols = Vec::new();
+            let mut vals = Vec::new();
+            let mut ends = Vec::new();
+            let mut entries: Vec<(u32, f64)> = Vec::new();
+            for i in c * chunk..((c + 1) * chunk).min(n) {
+                if coarse_of[i] != u32::MAX {
+                    cols.push(coarse_of[i]);
+                    vals.push(1.0);
+                    ends.push(cols.len());
+                    continue;
+                }
+                let (js, ws) = level.coupling.row(i);
+                entries.clear();
+                entries.extend(
+                    js.iter()
+                        .zip(ws)
+                        .filter(|(&j, &w)| coarse_of[j as usize] != u32::MAX && w > 0.0)
+                        .map(|(&j, &w)| (coarse_of[j as usize], w)),
+                );
+                // A non-seed always has a seed neighbour (its coupling to seeds is ≥ θ·degree).
+                let max = entries.iter().map(|e| e.1).fold(0.0f64, f64::max);
+                entries.retain(|e| e.1 >= params.truncate_relative * max);
+                if entries.len() > params.truncate_max {
+                    // Largest first, ties by coarse index (deterministic).
+                    entries.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+                    entries.truncate(params.truncate_max.max(1));
+                }
+                entries.sort_by_key(|e| e.0);
+                let total: f64 = entries.iter().map(|e| e.1).sum();
+                for &(c, w) in &entries {
+                    cols.push(c);
+                    vals.push(w / total);
+                }
+                ends.push(cols.len());
             }
-            let (cols, vals) = level.coupling.row(i);
-            let mut entries: Vec<(u32, f64)> = cols
-                .iter()
-                .zip(vals)
-                .filter(|(&j, &w)| coarse_of[j as usize] != u32::MAX && w > 0.0)
-                .map(|(&j, &w)| (coarse_of[j as usize], w))
-                .collect();
-            // A non-seed always has a seed neighbour (its coupling to seeds is ≥ θ·degree > 0).
-            let max = entries.iter().map(|e| e.1).fold(0.0f64, f64::max);
-            entries.retain(|e| e.1 >= params.truncate_relative * max);
-            if entries.len() > params.truncate_max {
-                // Largest first, ties by coarse index (deterministic).
-                entries.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-                entries.truncate(params.truncate_max.max(1));
-            }
-            entries.sort_by_key(|e| e.0);
-            let total: f64 = entries.iter().map(|e| e.1).sum();
-            entries.into_iter().map(|(c, w)| (c, w / total)).unzip()
+            (cols, vals, ends)
         })
         .collect();
-    SparseRows::from_rows(rows)
+    let nnz: usize = chunks.iter().map(|c| c.0.len()).sum();
+    let mut offsets = Vec::with_capacity(n + 1);
+    offsets.push(0);
+    let mut cols = Vec::with_capacity(nnz);
+    let mut vals = Vec::with_capacity(nnz);
+    for (c, v, ends) in chunks {
+        let base = cols.len();
+        offsets.extend(ends.iter().map(|e| base + e));
+        cols.extend_from_slice(&c);
+        vals.extend_from_slice(&v);
+    }
+    SparseRows {
+        offsets,
+        cols,
+        vals,
+    }
 }

@@ -16,8 +16,16 @@ pub struct CoarseGraph {
     pub count_internal: Vec<f64>,
 }
 
-/// One coarse row: columns, couplings, counts, and the two diagonal values.
-type CoarseRow = (Vec<u32>, Vec<f64>, Vec<f64>, f64, f64);
+/// The rows of one chunk of coarse nodes, flat: `lens[r]` is the running entry count after row r.
+#[derive(Default)]
+struct ChunkRows {
+    cols: Vec<u32>,
+    w: Vec<f64>,
+    c: Vec<f64>,
+    lens: Vec<usize>,
+    diag_w: Vec<f64>,
+    diag_c: Vec<f64>,
+}
 
 /// Computes Pᵀ W P and Pᵀ Cnt P (including the fine diagonals).
 ///
@@ -33,7 +41,7 @@ pub fn galerkin(level: &Level, p: &SparseRows, pt: &SparseRows, coarse: usize) -
     // A dense scatter array per chunk of coarse rows (allocating one per rayon split would
     // zero N_{s+1} entries thousands of times: measured 5.8× the time for 4× the points).
     let chunk = (coarse / (8 * rayon::current_num_threads().max(1))).max(256);
-    let chunks: Vec<Vec<CoarseRow>> = (0..coarse.div_ceil(chunk))
+    let chunks: Vec<ChunkRows> = (0..coarse.div_ceil(chunk))
         .into_par_iter()
         .map(|c| {
             // One interleaved accumulator per coarse node: [coupling, count]. All contributions
@@ -41,72 +49,80 @@ pub fn galerkin(level: &Level, p: &SparseRows, pt: &SparseRows, coarse: usize) -
             let mut acc = vec![[0.0f64; 2]; coarse];
             let mut touched: Vec<u32> = Vec::new();
             let (acc, touched) = (&mut acc, &mut touched);
-            (c * chunk..((c + 1) * chunk).min(coarse))
-                .map(|k| {
-                    touched.clear();
-                    let (children, pk) = pt.row(k);
-                    for (&i, &p_ik) in children.iter().zip(pk) {
-                        let i = i as usize;
-                        let mut add = |j: usize, w: f64, c: f64| {
-                            let (a, b) = (p.offsets[j], p.offsets[j + 1]);
-                            let (wk, ck) = (p_ik * w, p_ik * c);
-                            for e in a..b {
-                                let l = p.cols[e] as usize;
-                                let p_jl = p.vals[e];
-                                let slot = &mut acc[l];
-                                if slot[0] == 0.0 && slot[1] == 0.0 {
-                                    touched.push(l as u32);
-                                }
-                                slot[0] += wk * p_jl;
-                                slot[1] += ck * p_jl;
-                            }
-                        };
-                        if level.internal[i] > 0.0 || level.count_internal[i] > 0.0 {
-                            add(i, level.internal[i], level.count_internal[i]);
-                        }
-                        let (a, b) = (level.coupling.offsets[i], level.coupling.offsets[i + 1]);
+            let mut out = ChunkRows::default();
+            for k in c * chunk..((c + 1) * chunk).min(coarse) {
+                touched.clear();
+                let (children, pk) = pt.row(k);
+                for (&i, &p_ik) in children.iter().zip(pk) {
+                    let i = i as usize;
+                    let mut add = |j: usize, w: f64, c: f64| {
+                        let (a, b) = (p.offsets[j], p.offsets[j + 1]);
+                        let (wk, ck) = (p_ik * w, p_ik * c);
                         for e in a..b {
-                            let c = if implicit_count { 1.0 } else { level.count[e] };
-                            add(level.coupling.cols[e] as usize, level.coupling.vals[e], c);
+                            let l = p.cols[e] as usize;
+                            let p_jl = p.vals[e];
+                            let slot = &mut acc[l];
+                            if slot[0] == 0.0 && slot[1] == 0.0 {
+                                touched.push(l as u32);
+                            }
+                            slot[0] += wk * p_jl;
+                            slot[1] += ck * p_jl;
                         }
+                    };
+                    if level.internal[i] > 0.0 || level.count_internal[i] > 0.0 {
+                        add(i, level.internal[i], level.count_internal[i]);
                     }
-                    touched.sort_unstable();
-                    let mut cols = Vec::with_capacity(touched.len());
-                    let mut w = Vec::with_capacity(touched.len());
-                    let mut c = Vec::with_capacity(touched.len());
-                    let (mut diag_w, mut diag_c) = (0.0, 0.0);
-                    for &l in touched.iter() {
-                        let l = l as usize;
-                        let [sw, sc] = acc[l];
-                        if l == k {
-                            diag_w = sw;
-                            diag_c = sc;
-                        } else {
-                            cols.push(l as u32);
-                            w.push(sw);
-                            c.push(sc);
-                        }
-                        acc[l] = [0.0, 0.0];
+                    let (a, b) = (level.coupling.offsets[i], level.coupling.offsets[i + 1]);
+                    for e in a..b {
+                        let c = if implicit_count { 1.0 } else { level.count[e] };
+                        add(level.coupling.cols[e] as usize, level.coupling.vals[e], c);
                     }
-                    (cols, w, c, diag_w, diag_c)
-                })
-                .collect()
+                }
+                touched.sort_unstable();
+                let (mut diag_w, mut diag_c) = (0.0, 0.0);
+                for &l in touched.iter() {
+                    let l = l as usize;
+                    let [sw, sc] = acc[l];
+                    if l == k {
+                        diag_w = sw;
+                        diag_c = sc;
+                    } else {
+                        out.cols.push(l as u32);
+                        out.w.push(sw);
+                        out.c.push(sc);
+                    }
+                    acc[l] = [0.0, 0.0];
+                }
+                out.lens.push(out.cols.len());
+                out.diag_w.push(diag_w);
+                out.diag_c.push(diag_c);
+            }
+            out
         })
         .collect();
-    let rows: Vec<CoarseRow> = chunks.into_iter().flatten().collect();
+    // Concatenate the chunks (one copy, no per-row allocation).
+    let nnz: usize = chunks.iter().map(|c| c.cols.len()).sum();
+    let mut offsets = Vec::with_capacity(coarse + 1);
+    offsets.push(0usize);
+    let mut cols = Vec::with_capacity(nnz);
+    let mut vals = Vec::with_capacity(nnz);
+    let mut count = Vec::with_capacity(nnz);
     let mut internal = Vec::with_capacity(coarse);
     let mut count_internal = Vec::with_capacity(coarse);
-    let mut coupling_rows = Vec::with_capacity(coarse);
-    let mut count_rows = Vec::with_capacity(coarse);
-    for (cols, w, c, dw, dc) in rows {
-        internal.push(dw);
-        count_internal.push(dc);
-        count_rows.push((cols.clone(), c));
-        coupling_rows.push((cols, w));
+    for ch in chunks {
+        let base = cols.len();
+        offsets.extend(ch.lens.iter().map(|l| base + l));
+        cols.extend_from_slice(&ch.cols);
+        vals.extend_from_slice(&ch.w);
+        count.extend_from_slice(&ch.c);
+        internal.extend_from_slice(&ch.diag_w);
+        count_internal.extend_from_slice(&ch.diag_c);
     }
-    let mut coupling = SparseRows::from_rows(coupling_rows);
-    let count_m = SparseRows::from_rows(count_rows);
-    let mut count = count_m.vals;
+    let mut coupling = SparseRows {
+        offsets,
+        cols,
+        vals,
+    };
     mirror_lower(&mut coupling.vals, &coupling.offsets, &coupling.cols);
     mirror_lower(&mut count, &coupling.offsets, &coupling.cols);
     CoarseGraph {

@@ -91,27 +91,27 @@ impl Rescale {
         } else {
             1.0
         };
-        let offsets = &level.coupling.offsets;
-        let cols = &level.coupling.cols;
+        let mut vals = std::mem::take(&mut level.coupling.vals);
         let lv = &*level;
-        let scaled: Vec<f64> = (0..lv.len())
+        crate::graph::rows_mut(&mut vals, &lv.coupling.offsets)
             .into_par_iter()
+            .enumerate()
             .with_min_len(1 << 10)
-            .flat_map_iter(|k| {
-                (offsets[k]..offsets[k + 1]).map(move |e| {
-                    let l = cols[e] as usize;
-                    // φ is symmetric in (k, l) by construction (|Δ| and products commute).
+            .for_each(|(k, row)| {
+                let cols = &lv.coupling.cols[lv.coupling.offsets[k]..lv.coupling.offsets[k + 1]];
+                for (v, &l) in row.iter_mut().zip(cols) {
+                    let l = l as usize;
+                    // φ is symmetric in (k, l) by construction: evaluate it from the smaller end.
                     let (a, b) = (k.min(l), k.max(l));
                     let phi: f64 = factors
                         .iter()
                         .map(|f| f.value(lv, s, a, b))
                         .product::<f64>()
                         * norm;
-                    lv.coupling.vals[e] * phi
-                })
-            })
-            .collect();
-        level.coupling.vals = scaled;
+                    *v *= phi;
+                }
+            });
+        level.coupling.vals = vals;
     }
 }
 

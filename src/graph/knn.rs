@@ -48,13 +48,7 @@ pub fn symmetric_union(n: usize, k: usize, knn: &[u32]) -> NeighborGraph {
         offsets.push(next);
     }
     let mut targets = vec![0u32; offsets[n]];
-    let mut rows: Vec<&mut [u32]> = Vec::with_capacity(n);
-    let mut rest: &mut [u32] = &mut targets;
-    for i in 0..n {
-        let (a, b) = rest.split_at_mut(offsets[i + 1] - offsets[i]);
-        rows.push(a);
-        rest = b;
-    }
+    let mut rows = super::rows_mut(&mut targets, &offsets);
     // Each row: its own list, then what it gained; sorted, so the result is canonical (a k-NN
     // row holds no duplicate, and a gained j is by construction not in the own list).
     rows.par_iter_mut()

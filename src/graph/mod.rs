@@ -11,6 +11,19 @@
 pub mod knn;
 pub mod mesh;
 
+/// Splits `data` into the mutable rows `offsets` delimits (`offsets.len() - 1` rows), so rows
+/// can be filled in parallel without collecting per-row vectors.
+pub fn rows_mut<'a, T>(data: &'a mut [T], offsets: &[usize]) -> Vec<&'a mut [T]> {
+    let mut rows = Vec::with_capacity(offsets.len().saturating_sub(1));
+    let mut rest = data;
+    for w in offsets.windows(2) {
+        let (row, tail) = std::mem::take(&mut rest).split_at_mut(w[1] - w[0]);
+        rows.push(row);
+        rest = tail;
+    }
+    rows
+}
+
 /// A symmetric graph in compressed sparse rows.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct NeighborGraph {
