@@ -205,6 +205,24 @@ pub enum Primitive {
         /// Radius.
         radius: f64,
     },
+    /// A cylinder with caps, its axis along z.
+    Cylinder {
+        /// Centre of the bottom cap.
+        base: [f64; 3],
+        /// Radius.
+        radius: f64,
+        /// Height.
+        height: f64,
+    },
+    /// A torus standing upright: its axis along y.
+    Torus {
+        /// Centre.
+        center: [f64; 3],
+        /// Distance from the centre to the tube's centre line.
+        major: f64,
+        /// The tube's radius.
+        minor: f64,
+    },
     /// An axis-aligned box.
     Box {
         /// Minimum corner.
@@ -222,6 +240,13 @@ impl Primitive {
                 let d = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
                 2.0 * (d[0] * d[1] + d[1] * d[2] + d[0] * d[2])
             }
+            Primitive::Cylinder { radius, height, .. } => {
+                let pi = std::f64::consts::PI;
+                2.0 * pi * radius * height + 2.0 * pi * radius * radius
+            }
+            Primitive::Torus { major, minor, .. } => {
+                4.0 * std::f64::consts::PI * std::f64::consts::PI * major * minor
+            }
         }
     }
 
@@ -233,6 +258,26 @@ impl Primitive {
             }
             Primitive::Box { lo, hi } => {
                 (0..3).all(|a| p[a] > lo[a] + 1e-12 && p[a] < hi[a] - 1e-12)
+            }
+            Primitive::Cylinder {
+                base,
+                radius,
+                height,
+            } => {
+                let (dx, dy, dz) = (p[0] - base[0], p[1] - base[1], p[2] - base[2]);
+                dx * dx + dy * dy < radius * radius * (1.0 - 1e-9)
+                    && dz > 1e-12
+                    && dz < height - 1e-12
+            }
+            Primitive::Torus {
+                center,
+                major,
+                minor,
+            } => {
+                // Axis along y: the tube circles in the x–z plane.
+                let (dx, dy, dz) = (p[0] - center[0], p[1] - center[1], p[2] - center[2]);
+                let q = (dx * dx + dz * dz).sqrt() - major;
+                q * q + dy * dy < minor * minor * (1.0 - 1e-9)
             }
         }
     }
@@ -287,6 +332,61 @@ impl Primitive {
                 }
                 (p, n)
             }
+            Primitive::Cylinder {
+                base,
+                radius,
+                height,
+            } => {
+                let side = 2.0 * std::f64::consts::PI * radius * height;
+                let cap = std::f64::consts::PI * radius * radius;
+                let t = rng.uniform() * (side + 2.0 * cap);
+                let phi = rng.uniform() * std::f64::consts::TAU;
+                if t < side {
+                    let n = [phi.cos(), phi.sin(), 0.0];
+                    let z = rng.uniform() * height;
+                    (
+                        [
+                            base[0] + radius * n[0],
+                            base[1] + radius * n[1],
+                            base[2] + z,
+                        ],
+                        n,
+                    )
+                } else {
+                    // Uniform on a disc: radius ∝ √u.
+                    let r = radius * rng.uniform().sqrt();
+                    let top = t >= side + cap;
+                    let z = if top { height } else { 0.0 };
+                    (
+                        [
+                            base[0] + r * phi.cos(),
+                            base[1] + r * phi.sin(),
+                            base[2] + z,
+                        ],
+                        [0.0, 0.0, if top { 1.0 } else { -1.0 }],
+                    )
+                }
+            }
+            Primitive::Torus {
+                center,
+                major,
+                minor,
+            } => loop {
+                // Rejection: the surface density ∝ (R + r cos θ).
+                let theta = rng.uniform() * std::f64::consts::TAU;
+                if rng.uniform() * (major + minor) > major + minor * theta.cos() {
+                    continue;
+                }
+                let phi = rng.uniform() * std::f64::consts::TAU;
+                let ring = [phi.cos(), phi.sin()];
+                let n = [theta.cos() * ring[0], theta.sin(), theta.cos() * ring[1]];
+                let p = [
+                    center[0] + (major + minor * theta.cos()) * ring[0],
+                    center[1] + minor * theta.sin(),
+                    center[2] + (major + minor * theta.cos()) * ring[1],
+                ];
+                break (p, n);
+            },
         }
     }
 }
@@ -326,6 +426,38 @@ pub fn sphere_on_cube() -> Vec<Primitive> {
             radius: 1.0,
         },
     ]
+}
+
+/// An 8-part scene of the kind ALGORITHM.md §13 measured: a box, a sphere resting on it, an
+/// upright torus standing on it, and a table (top and four thin legs) beside it.
+pub fn eight_parts() -> Vec<Primitive> {
+    let mut parts = vec![
+        Primitive::Box {
+            lo: [-1.5, -1.0, 0.0],
+            hi: [1.5, 1.0, 1.0],
+        },
+        Primitive::Sphere {
+            center: [-0.7, 0.0, 1.55],
+            radius: 0.6,
+        },
+        Primitive::Torus {
+            center: [0.8, 0.0, 1.6],
+            major: 0.45,
+            minor: 0.16,
+        },
+        Primitive::Box {
+            lo: [1.9, -0.8, 0.9],
+            hi: [3.5, 0.8, 1.0],
+        },
+    ];
+    for (x, y) in [(2.0, -0.7), (3.4, -0.7), (2.0, 0.7), (3.4, 0.7)] {
+        parts.push(Primitive::Cylinder {
+            base: [x, y, 0.0],
+            radius: 0.07,
+            height: 0.9,
+        });
+    }
+    parts
 }
 
 /// Samples about `n` points uniformly over the union surface of `parts` (points inside another

@@ -325,3 +325,28 @@ fn bad_hierarchy_parameters_are_refused() {
     }
     assert!(!out.exists());
 }
+
+#[test]
+fn eight_part_scene_partition() {
+    // Box, sphere and upright torus on it, a table on four thin legs beside it; noise 0.1% of the
+    // scene's 4-unit size. The prototype of ALGORITHM.md §13 reached ARI 0.93 at 100k.
+    let parts = synthetic::eight_parts();
+    let scene = synthetic::scene(&parts, 100_000, 0.004, 1);
+    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let seg = segment(&cloud, &SegmentConfig::default(), &NoProgress);
+    let label = hagg::pipeline::int_to_input_order(&seg.features, cloud.len(), &seg.label);
+    let predicted: Vec<i64> = label.iter().map(|&x| x as i64).collect();
+    let truth: Vec<i64> = scene.labels.iter().map(|&x| x as i64).collect();
+    let s = hagg::score::score(&predicted, &truth, None);
+    assert!(s.ari >= 0.9, "ARI {}", s.ari);
+    // The sphere and the torus are found as refined features.
+    let order = &seg.features.order;
+    for part in [1, 2] {
+        let best = seg
+            .masks
+            .iter()
+            .map(|m| iou(m, order, &scene.labels, part))
+            .fold(0.0, f64::max);
+        assert!(best >= 0.9, "part {part}: best refined IoU {best}");
+    }
+}
