@@ -60,6 +60,11 @@ pub fn galerkin(level: &Level, p: &SparseRows, pt: &SparseRows, coarse: usize) -
                         let (wk, ck) = (p_ik * w, p_ik * c);
                         for e in a..b {
                             let l = p.cols[e] as usize;
+                            // Only the diagonal and the upper triangle are computed; the lower
+                            // is the upper's mirror (exact symmetry, half the accumulation).
+                            if l < k {
+                                continue;
+                            }
                             let p_jl = p.vals[e];
                             let slot = &mut acc[l];
                             if slot[0] == 0.0 && slot[1] == 0.0 {
@@ -118,13 +123,7 @@ pub fn galerkin(level: &Level, p: &SparseRows, pt: &SparseRows, coarse: usize) -
         internal.extend_from_slice(&ch.diag_w);
         count_internal.extend_from_slice(&ch.diag_c);
     }
-    let mut coupling = SparseRows {
-        offsets,
-        cols,
-        vals,
-    };
-    mirror_lower(&mut coupling.vals, &coupling.offsets, &coupling.cols);
-    mirror_lower(&mut count, &coupling.offsets, &coupling.cols);
+    let (coupling, count) = symmetric_from_upper(coarse, &offsets, &cols, &vals, &count);
     CoarseGraph {
         coupling,
         count,
@@ -133,28 +132,56 @@ pub fn galerkin(level: &Level, p: &SparseRows, pt: &SparseRows, coarse: usize) -
     }
 }
 
-/// Replaces every entry (k, l) with l < k by entry (l, k), making the values bitwise symmetric.
-fn mirror_lower(vals: &mut [f64], offsets: &[usize], cols: &[u32]) {
-    let n = offsets.len() - 1;
-    let fixed: Vec<(usize, f64)> = (0..n)
-        .into_par_iter()
-        .flat_map_iter(|k| {
-            let (a, b) = (offsets[k], offsets[k + 1]);
-            let vals = &*vals;
-            cols[a..b]
-                .iter()
-                .enumerate()
-                .filter(move |(_, &l)| (l as usize) < k)
-                .filter_map(move |(t, &l)| {
-                    let (la, lb) = (offsets[l as usize], offsets[l as usize + 1]);
-                    cols[la..lb]
-                        .binary_search(&(k as u32))
-                        .ok()
-                        .map(|pos| (a + t, vals[la + pos]))
-                })
-        })
-        .collect();
-    for (at, v) in fixed {
-        vals[at] = v;
+/// The full symmetric matrix from its strict upper triangle (rows ascending): row k is the
+/// mirrored entries (l, k), l < k, in ascending l, then its own upper entries. Both triangles
+/// hold the same bits, so the result is symmetric exactly.
+fn symmetric_from_upper(
+    n: usize,
+    offsets: &[usize],
+    cols: &[u32],
+    w: &[f64],
+    c: &[f64],
+) -> (SparseRows, Vec<f64>) {
+    let mut lower_len = vec![0usize; n];
+    for &l in cols {
+        lower_len[l as usize] += 1;
     }
+    let mut full_offsets = Vec::with_capacity(n + 1);
+    full_offsets.push(0usize);
+    for k in 0..n {
+        let next = full_offsets[k] + lower_len[k] + (offsets[k + 1] - offsets[k]);
+        full_offsets.push(next);
+    }
+    let nnz = full_offsets[n];
+    let mut out_cols = vec![0u32; nnz];
+    let mut out_w = vec![0f64; nnz];
+    let mut out_c = vec![0f64; nnz];
+    // Lower parts: scanning rows k ascending fills each row l's lower part in ascending k.
+    let mut fill: Vec<usize> = full_offsets[..n].to_vec();
+    for k in 0..n {
+        for e in offsets[k]..offsets[k + 1] {
+            let l = cols[e] as usize;
+            let at = fill[l];
+            out_cols[at] = k as u32;
+            out_w[at] = w[e];
+            out_c[at] = c[e];
+            fill[l] += 1;
+        }
+    }
+    // Upper parts follow.
+    for k in 0..n {
+        let (a, b) = (offsets[k], offsets[k + 1]);
+        let at = fill[k];
+        out_cols[at..at + (b - a)].copy_from_slice(&cols[a..b]);
+        out_w[at..at + (b - a)].copy_from_slice(&w[a..b]);
+        out_c[at..at + (b - a)].copy_from_slice(&c[a..b]);
+    }
+    (
+        SparseRows {
+            offsets: full_offsets,
+            cols: out_cols,
+            vals: out_w,
+        },
+        out_c,
+    )
 }
