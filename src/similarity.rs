@@ -87,26 +87,17 @@ pub fn edge_weights(
     };
     // Terms per CSR entry, each computed from the edge's smaller end so (i, j) and (j, i) are
     // the same bits.
-    let mut entry_terms = vec![(0.0f64, 0.0f64); graph.targets.len()];
-    crate::graph::rows_mut(&mut entry_terms, &graph.offsets)
-        .into_par_iter()
-        .enumerate()
-        .with_min_len(1 << 12)
-        .for_each(|(i, row)| {
-            for (t, &j) in row.iter_mut().zip(graph.neighbors(i)) {
-                let j = j as usize;
-                *t = terms(i.min(j), i.max(j));
-            }
-        });
-    // Means over undirected edges (the entries with j > i), in a fixed order.
+    // Two passes over the terms (cheap to recompute) rather than a stored (κ, ξ) per entry:
+    // that buffer was 16 bytes per entry, 350 MB at 1M points.
+    // Pass 1: means over undirected edges (the entries with j > i), in a fixed order.
     let (sum_k, sum_x, m) = (0..n)
         .into_par_iter()
         .with_min_len(1 << 12)
         .map(|i| {
-            let (a, b) = (graph.offsets[i], graph.offsets[i + 1]);
             let mut acc = (0.0f64, 0.0f64, 0usize);
-            for (&j, t) in graph.targets[a..b].iter().zip(&entry_terms[a..b]) {
+            for &j in graph.neighbors(i) {
                 if j as usize > i {
+                    let t = terms(i, j as usize);
                     acc.0 += t.0;
                     acc.1 += t.1;
                     acc.2 += 1;
@@ -124,14 +115,21 @@ pub fn edge_weights(
     let m = m.max(1) as f64;
     let mean_kappa = (sum_k / m).max(1e-30);
     let mean_xi = (sum_x / m).max(1e-30);
-    let omega: Vec<f64> = entry_terms
-        .par_iter()
-        .with_min_len(1 << 14)
-        .map(|t| {
-            (-params.alpha * (params.eta * t.0 / mean_kappa + (1.0 - params.eta) * t.1 / mean_xi))
-                .exp()
-        })
-        .collect();
+    // Pass 2: ω per entry, each from its edge's smaller end (bitwise symmetric).
+    let mut omega = vec![0.0f64; graph.targets.len()];
+    crate::graph::rows_mut(&mut omega, &graph.offsets)
+        .into_par_iter()
+        .enumerate()
+        .with_min_len(1 << 12)
+        .for_each(|(i, row)| {
+            for (w, &j) in row.iter_mut().zip(graph.neighbors(i)) {
+                let j = j as usize;
+                let t = terms(i.min(j), i.max(j));
+                *w = (-params.alpha
+                    * (params.eta * t.0 / mean_kappa + (1.0 - params.eta) * t.1 / mean_xi))
+                    .exp();
+            }
+        });
     EdgeWeights {
         omega,
         mean_kappa,
