@@ -19,4 +19,7 @@ $HAGG render "$DATA/points/building.ply" -o "$OUT/building-planes.png" --color-b
 # PCL's table scene, unoriented PCA normals and curvature, four views.
 $HAGG features "$DATA/points/table_scene_lms400.ply" -o "$TMP/table.ply" -q
 $HAGG render "$TMP/table.ply" -o "$OUT/table-curvature.png" --views iso,top,front,side --size 1000x750
+# hagg segment on the Swiss airborne tile: salient parts (the tree clumps) on the terrain.
+$HAGG segment "$DATA/lidar/vol_total.las" -o "$TMP/vol.laz" -q
+$HAGG render "$TMP/vol.laz" -o "$OUT/vol-segments.png" --color-by label --view top --size 900x600
 ls -l "$OUT"
