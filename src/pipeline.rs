@@ -364,13 +364,14 @@ fn graph_report(
     }
 }
 
-/// Maps a per-sorted-point column back to input order; invalid points get NaN.
-pub fn to_input_order(
+/// Maps a per-sorted-point column back to input order; invalid points get `missing`.
+pub fn to_input_order<T: Copy>(
     features: &Features,
     n: usize,
-    value: impl Fn(usize) -> f32 + Sync,
-) -> Vec<f32> {
-    let mut out = vec![f32::NAN; n];
+    missing: T,
+    value: impl Fn(usize) -> T,
+) -> Vec<T> {
+    let mut out = vec![missing; n];
     for (s, &i) in features.order.iter().enumerate() {
         out[i as usize] = value(s);
     }
@@ -383,19 +384,19 @@ pub fn feature_columns(features: &Features, n: usize) -> Vec<(String, Column)> {
     vec![
         (
             "nx".into(),
-            Column::F32(to_input_order(features, n, |s| g.normals[s][0])),
+            Column::F32(to_input_order(features, n, f32::NAN, |s| g.normals[s][0])),
         ),
         (
             "ny".into(),
-            Column::F32(to_input_order(features, n, |s| g.normals[s][1])),
+            Column::F32(to_input_order(features, n, f32::NAN, |s| g.normals[s][1])),
         ),
         (
             "nz".into(),
-            Column::F32(to_input_order(features, n, |s| g.normals[s][2])),
+            Column::F32(to_input_order(features, n, f32::NAN, |s| g.normals[s][2])),
         ),
         (
             "curvature".into(),
-            Column::F32(to_input_order(features, n, |s| g.curvature[s])),
+            Column::F32(to_input_order(features, n, f32::NAN, |s| g.curvature[s])),
         ),
     ]
 }
@@ -621,11 +622,7 @@ pub fn segment(
 
 /// Maps a per-sorted-point integer column back to input order; invalid points get −1.
 pub fn int_to_input_order(features: &Features, n: usize, value: &[i32]) -> Vec<i32> {
-    let mut out = vec![-1; n];
-    for (s, &i) in features.order.iter().enumerate() {
-        out[i as usize] = value[s];
-    }
-    out
+    to_input_order(features, n, -1, |s| value[s])
 }
 
 /// The columns `segment` adds, in input order: `nx ny nz curvature feature label level_<m>…`.
