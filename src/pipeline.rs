@@ -500,11 +500,13 @@ pub fn segment(
         crate::similarity::edge_weights(&features.graph, &features.geometry, &config.similarity);
     // Level 0 is the fine graph itself: `Segmentation::features.graph` is left empty.
     let graph = std::mem::take(&mut features.graph);
-    let fine = fine_level(graph, weights, &features.geometry, &features.xyz);
+    let xyz = std::mem::take(&mut features.xyz);
+    let fine = fine_level(graph, weights, &features.geometry, xyz);
     laps.lap("similarity");
-    let pyramid = Pyramid::build_from(fine, &config.pyramid);
+    let mut pyramid = Pyramid::build_from(fine, &config.pyramid);
     laps.lap("pyramid");
     let candidates = detect::detect(&pyramid, &config.detect);
+    let interp_t = pyramid.transposes(candidates.iter().map(|c| c.level).max().unwrap_or(0));
     let total: f64 = pyramid.levels[0].area.iter().sum();
     let delta2 = 1.0 - config.refine.delta;
     let refined: Vec<(detect::Candidate, Vec<(u32, f64)>)> = candidates
@@ -512,7 +514,7 @@ pub fn segment(
         .map(|c| {
             (
                 *c,
-                refine::refine(&pyramid, c.level, c.node, &config.refine),
+                refine::refine(&pyramid, &interp_t, c.level, c.node, &config.refine),
             )
         })
         .collect();
@@ -538,6 +540,10 @@ pub fn segment(
             indicator,
         });
     }
+    drop(interp_t);
+    // The couplings' last use was refinement; the partition needs P only.
+    pyramid.drop_couplings();
+    features.xyz = std::mem::take(&mut pyramid.levels[0].centroid);
     laps.lap("detect+refine");
     let n = features.xyz.len();
     let m = config

@@ -38,8 +38,9 @@ impl Default for SimilarityParams {
 /// Edge weights aligned with the graph's CSR entries, plus the global means they used.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EdgeWeights {
-    /// ω per CSR entry (bitwise symmetric: entry (i, j) equals entry (j, i)).
-    pub omega: Vec<f64>,
+    /// ω per CSR entry (bitwise symmetric: entry (i, j) equals entry (j, i)), computed in f64 and
+    /// stored in f32 (§9 allows it for level 0; it halves the largest matrix).
+    pub omega: Vec<f32>,
     /// μ_κ: mean curvature difference over undirected edges (also normalises the statistics).
     pub mean_kappa: f64,
     /// μ_ξ: mean crease term.
@@ -67,7 +68,6 @@ pub fn edge_weights(
     geometry: &Geometry,
     params: &SimilarityParams,
 ) -> EdgeWeights {
-    let n = graph.len();
     let oriented = geometry.oriented;
     // (κ_ij, ξ_ij) for entries with j > i; other entries filled from the mirror.
     let terms = |i: usize, j: usize| -> (f64, f64) {
@@ -90,46 +90,88 @@ pub fn edge_weights(
     // Two passes over the terms (cheap to recompute) rather than a stored (κ, ξ) per entry:
     // that buffer was 16 bytes per entry, 350 MB at 1M points.
     // Pass 1: means over undirected edges (the entries with j > i), in a fixed order.
-    let (sum_k, sum_x, m) = (0..n)
+    // Each undirected edge is evaluated once, from its upper entry (j > i): pass 1 keeps its two
+    // terms (κ in `omega`, ξ in `xi`, f32) and sums them in f64 for the means; pass 2 turns the
+    // upper entries into ω; pass 3 mirrors them into the lower entries (found by binary search
+    // in the sorted row j), so ω is bitwise symmetric. Evaluating every directed entry instead
+    // took 0.40 s for 1M points; this takes 0.28 s.
+    let mut omega = vec![0.0f32; graph.targets.len()];
+    let mut xi = vec![0.0f32; graph.targets.len()];
+    let partial: Vec<(f64, f64, usize)> = crate::graph::rows_mut(&mut omega, &graph.offsets)
         .into_par_iter()
+        .zip(crate::graph::rows_mut(&mut xi, &graph.offsets))
+        .enumerate()
         .with_min_len(1 << 12)
-        .map(|i| {
+        .map(|(i, (wk, wx))| {
             let mut acc = (0.0f64, 0.0f64, 0usize);
-            for &j in graph.neighbors(i) {
+            for ((k, x), &j) in wk.iter_mut().zip(wx.iter_mut()).zip(graph.neighbors(i)) {
                 if j as usize > i {
                     let t = terms(i, j as usize);
                     acc.0 += t.0;
                     acc.1 += t.1;
                     acc.2 += 1;
+                    (*k, *x) = (t.0 as f32, t.1 as f32);
                 }
             }
             acc
         })
-        .collect::<Vec<_>>()
+        .collect();
+    // A fixed-shape reduction: the same sums for any thread count.
+    let (sum_k, sum_x, m) = partial
         .chunks(1 << 14)
         .map(|c| {
             c.iter()
                 .fold((0.0, 0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2))
         })
         .fold((0.0, 0.0, 0usize), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+    drop(partial);
     let m = m.max(1) as f64;
     let mean_kappa = (sum_k / m).max(1e-30);
     let mean_xi = (sum_x / m).max(1e-30);
-    // Pass 2: ω per entry, each from its edge's smaller end (bitwise symmetric).
-    let mut omega = vec![0.0f64; graph.targets.len()];
     crate::graph::rows_mut(&mut omega, &graph.offsets)
+        .into_par_iter()
+        .zip(crate::graph::rows_mut(&mut xi, &graph.offsets))
+        .enumerate()
+        .with_min_len(1 << 12)
+        .for_each(|(i, (wk, wx))| {
+            for ((k, &x), &j) in wk.iter_mut().zip(wx.iter()).zip(graph.neighbors(i)) {
+                if j as usize > i {
+                    *k = (-params.alpha
+                        * (params.eta * *k as f64 / mean_kappa
+                            + (1.0 - params.eta) * x as f64 / mean_xi))
+                        .exp() as f32;
+                }
+            }
+        });
+    // Lower entries: ω_ij = ω_ji, staged in `xi` (free now), then copied.
+    crate::graph::rows_mut(&mut xi, &graph.offsets)
         .into_par_iter()
         .enumerate()
         .with_min_len(1 << 12)
-        .for_each(|(i, row)| {
-            for (w, &j) in row.iter_mut().zip(graph.neighbors(i)) {
-                let j = j as usize;
-                let t = terms(i.min(j), i.max(j));
-                *w = (-params.alpha
-                    * (params.eta * t.0 / mean_kappa + (1.0 - params.eta) * t.1 / mean_xi))
-                    .exp();
+        .for_each(|(i, wx)| {
+            for (x, &j) in wx.iter_mut().zip(graph.neighbors(i)) {
+                if (j as usize) < i {
+                    let row = graph.neighbors(j as usize);
+                    let at = row
+                        .binary_search(&(i as u32))
+                        .unwrap_or_else(|_| unreachable!("the graph is symmetric"));
+                    *x = omega[graph.offsets[j as usize] + at];
+                }
             }
         });
+    crate::graph::rows_mut(&mut omega, &graph.offsets)
+        .into_par_iter()
+        .zip(crate::graph::rows_mut(&mut xi, &graph.offsets))
+        .enumerate()
+        .with_min_len(1 << 12)
+        .for_each(|(i, (wk, wx))| {
+            for ((k, &x), &j) in wk.iter_mut().zip(wx.iter()).zip(graph.neighbors(i)) {
+                if (j as usize) < i {
+                    *k = x;
+                }
+            }
+        });
+    drop(xi);
     EdgeWeights {
         omega,
         mean_kappa,

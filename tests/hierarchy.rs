@@ -72,7 +72,7 @@ fn pyramid(n: usize, rescale: Rescale, degree_cap: f64) -> (Pyramid, hagg::pipel
     let cloud = synthetic::to_cloud(&scene.sample, false);
     let f = features(&cloud, &FeaturesConfig::default(), &NoProgress);
     let w = hagg::similarity::edge_weights(&f.graph, &f.geometry, &Default::default());
-    let fine = fine_level(f.graph.clone(), w, &f.geometry, &f.xyz);
+    let fine = fine_level(f.graph.clone(), w, &f.geometry, f.xyz.clone());
     let config = PyramidConfig {
         rescale,
         degree_cap,
@@ -94,13 +94,14 @@ fn hierarchy_invariants() {
         );
         let w = &level.coupling;
         for k in 0..level.len() {
-            let (ls, vs) = w.row(k);
-            for (&l, &v) in ls.iter().zip(vs) {
-                let (ks, kv) = w.row(l as usize);
-                let at = ks.binary_search(&(k as u32)).expect("mirrored entry");
+            for (l, v) in w.row_f64(k) {
+                let back = w.row_f64(l as usize);
+                let at = back
+                    .binary_search_by_key(&(k as u32), |e| e.0)
+                    .expect("mirrored entry");
                 assert_eq!(
                     v.to_bits(),
-                    kv[at].to_bits(),
+                    back[at].1.to_bits(),
                     "level {s}: W not bitwise symmetric"
                 );
             }
@@ -156,10 +157,10 @@ fn galerkin_is_exact_without_rescale() {
             let mut uwu = 0.0;
             let mut du = 0.0;
             for i in 0..n0 {
-                let (js, ws) = w0.row(i);
-                let d: f64 = ws.iter().sum();
+                let row = w0.row_f64(i);
+                let d: f64 = row.iter().map(|e| e.1).sum();
                 du += d * u[i];
-                for (&j, &w) in js.iter().zip(ws) {
+                for (j, w) in row {
                     uwu += w * u[i] * u[j as usize];
                 }
             }

@@ -45,16 +45,18 @@ pub fn select_seeds(level: &Level, order_key: &[u64], theta: f64) -> Vec<u32> {
     let degree: Vec<f64> = (0..n).into_par_iter().map(|i| level.cut(i)).collect();
     let mut to_seeds = vec![0.0f64; n];
     let mut seed = vec![false; n];
-    for &i in &order {
-        let i = i as usize;
-        if degree[i] == 0.0 || to_seeds[i] < theta * degree[i] {
-            seed[i] = true;
-            let (cols, vals) = level.coupling.row(i);
-            for (&j, &w) in cols.iter().zip(vals) {
-                to_seeds[j as usize] += w;
+    crate::with_couplings!(&level.coupling, w => {
+        for &i in &order {
+            let i = i as usize;
+            if degree[i] == 0.0 || to_seeds[i] < theta * degree[i] {
+                seed[i] = true;
+                let (cols, vals) = w.row(i);
+                for (&j, &v) in cols.iter().zip(vals) {
+                    to_seeds[j as usize] += f64::from(v);
+                }
             }
         }
-    }
+    });
     let mut next = 0u32;
     seed.iter()
         .map(|&s| {
@@ -75,7 +77,7 @@ pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -
     let n = level.len();
     let chunk = (n / (8 * rayon::current_num_threads().max(1))).max(1024);
     // Flat per-chunk output (no per-row allocation): entries and running row ends.
-    let chunks: Vec<(Vec<u32>, Vec<f64>, Vec<usize>)> = (0..n.div_ceil(chunk))
+    let chunks: Vec<(Vec<u32>, Vec<f64>, Vec<usize>)> = crate::with_couplings!(&level.coupling, wc => (0..n.div_ceil(chunk))
         .into_par_iter()
         .map(|c| {
             let mut cols = Vec::new();
@@ -89,13 +91,14 @@ pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -
                     ends.push(cols.len());
                     continue;
                 }
-                let (js, ws) = level.coupling.row(i);
+                let (js, ws) = wc.row(i);
                 entries.clear();
                 entries.extend(
                     js.iter()
                         .zip(ws)
-                        .filter(|(&j, &w)| coarse_of[j as usize] != u32::MAX && w > 0.0)
-                        .map(|(&j, &w)| (coarse_of[j as usize], w)),
+                        .map(|(&j, &w)| (j, f64::from(w)))
+                        .filter(|&(j, w)| coarse_of[j as usize] != u32::MAX && w > 0.0)
+                        .map(|(j, w)| (coarse_of[j as usize], w)),
                 );
                 // A non-seed always has a seed neighbour (its coupling to seeds is ≥ θ·degree).
                 let max = entries.iter().map(|e| e.1).fold(0.0f64, f64::max);
@@ -115,7 +118,7 @@ pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -
             }
             (cols, vals, ends)
         })
-        .collect();
+        .collect());
     let nnz: usize = chunks.iter().map(|c| c.0.len()).sum();
     let mut offsets = Vec::with_capacity(n + 1);
     offsets.push(0);

@@ -3,24 +3,26 @@
 //! ```text
 //!  Level s (N_s nodes)
 //!  coupling: SparseRows   off-diagonal couplings w̄_kl (rescaled, §3.2), symmetric bitwise
-//!  count:    Vec<f64>     the same products of the unweighted adjacency, aligned with coupling
+//!  count:    EntryCounts  the same products of the unweighted adjacency, aligned with coupling
+//!                         (f32; implicit 1 at level 0; dropped once the next level is built)
+//!  count_cut, count_internal  per node: Σ_l Cnt_kl and the count product's diagonal
 //!  internal: Vec<f64>     diagonal of the Galerkin product: internal weight I_k
-//!  count_internal         diagonal of the count product
 //!  area, m1, m2, centroid area (point count or vertex area) and area-weighted moments
 //! ```
 
-/// A sparse matrix by rows with f64 values; columns ascending within a row.
+/// A sparse matrix by rows; columns ascending within a row. Values are f64 unless stated (level
+/// 0's couplings are f32, see [`Couplings`]).
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct SparseRows {
+pub struct SparseRows<V = f64> {
     /// Row offsets (`rows + 1`).
     pub offsets: Vec<usize>,
     /// Column indices.
     pub cols: Vec<u32>,
     /// Values.
-    pub vals: Vec<f64>,
+    pub vals: Vec<V>,
 }
 
-impl SparseRows {
+impl<V: Copy> SparseRows<V> {
     /// Number of rows.
     pub fn rows(&self) -> usize {
         self.offsets.len().saturating_sub(1)
@@ -28,11 +30,18 @@ impl SparseRows {
 
     /// Row `i`: columns and values.
     #[inline]
-    pub fn row(&self, i: usize) -> (&[u32], &[f64]) {
+    pub fn row(&self, i: usize) -> (&[u32], &[V]) {
         let (a, b) = (self.offsets[i], self.offsets[i + 1]);
         (&self.cols[a..b], &self.vals[a..b])
     }
 
+    /// Number of stored entries.
+    pub fn nnz(&self) -> usize {
+        self.cols.len()
+    }
+}
+
+impl SparseRows {
     /// Builds from per-row `(cols, vals)` lists.
     pub fn from_rows(rows: Vec<(Vec<u32>, Vec<f64>)>) -> SparseRows {
         let mut offsets = Vec::with_capacity(rows.len() + 1);
@@ -80,48 +89,139 @@ impl SparseRows {
             vals,
         }
     }
-
-    /// Number of stored entries.
-    pub fn nnz(&self) -> usize {
-        self.cols.len()
-    }
 }
 
 /// Sums the values of equal indices in `entries` (a sparse vector in any order, in which the
 /// summation order per index is the order given); returns it sorted by index. Stable sort: the
 /// result is a deterministic function of the input sequence.
 pub fn merge_sparse(mut entries: Vec<(u32, f64)>) -> Vec<(u32, f64)> {
+    let mut out = Vec::with_capacity(entries.len());
+    merge_sparse_into(&mut entries, &mut out);
+    out
+}
+
+/// [`merge_sparse`] without allocating: sorts `entries` in place and appends the merged vector
+/// to `out`.
+pub fn merge_sparse_into(entries: &mut [(u32, f64)], out: &mut Vec<(u32, f64)>) {
     entries.sort_by_key(|e| e.0);
-    let mut out: Vec<(u32, f64)> = Vec::with_capacity(entries.len());
-    for (i, v) in entries {
-        match out.last_mut() {
-            Some(last) if last.0 == i => last.1 += v,
+    let start = out.len();
+    for &(i, v) in entries.iter() {
+        // Entries before `start` belong to earlier vectors and never merge.
+        let last = out.len().checked_sub(1).filter(|&l| l >= start);
+        match last {
+            Some(l) if out[l].0 == i => out[l].1 += v,
             _ => out.push((i, v)),
         }
     }
-    out
+}
+
+/// A level's couplings: f32 at level 0 (ω in (0, 1], which §9 allows in single precision; half
+/// the memory of the largest matrix), f64 above, where Galerkin sums must stay exact to 1e-9.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Couplings {
+    /// Single-precision values (level 0).
+    F32(SparseRows<f32>),
+    /// Double-precision values (coarse levels).
+    F64(SparseRows<f64>),
+}
+
+impl Default for Couplings {
+    fn default() -> Self {
+        Couplings::F64(SparseRows::default())
+    }
+}
+
+/// Runs `$body` with `$w` bound to the level's couplings as `&SparseRows<f32>` or
+/// `&SparseRows<f64>`: one monomorphised copy per precision, no per-entry branch. Values convert
+/// with `f64::from`.
+#[macro_export]
+macro_rules! with_couplings {
+    ($c:expr, $w:ident => $body:expr) => {
+        match $c {
+            $crate::aggregate::level::Couplings::F32($w) => $body,
+            // `f64::from` is the identity here, by design.
+            #[allow(clippy::useless_conversion)]
+            $crate::aggregate::level::Couplings::F64($w) => $body,
+        }
+    };
+}
+
+impl Couplings {
+    /// Row offsets.
+    pub fn offsets(&self) -> &[usize] {
+        with_couplings!(self, w => &w.offsets)
+    }
+
+    /// Columns of row `k`.
+    #[inline]
+    pub fn cols(&self, k: usize) -> &[u32] {
+        with_couplings!(self, w => w.row(k).0)
+    }
+
+    /// Number of stored entries.
+    pub fn nnz(&self) -> usize {
+        with_couplings!(self, w => w.nnz())
+    }
+
+    /// Row `k` as `(column, value)` pairs in f64 (for tests and cold paths).
+    pub fn row_f64(&self, k: usize) -> Vec<(u32, f64)> {
+        with_couplings!(self, w => {
+            let (c, v) = w.row(k);
+            c.iter().zip(v).map(|(&c, &v)| (c, f64::from(v))).collect()
+        })
+    }
+
+    /// The f64 rows of a coarse level.
+    ///
+    /// # Panics
+    /// On level 0's f32 couplings (only coarse levels are rescaled or pruned).
+    pub fn coarse_mut(&mut self) -> &mut SparseRows<f64> {
+        match self {
+            Couplings::F64(w) => w,
+            Couplings::F32(_) => panic!("coarse_mut on level 0's f32 couplings"),
+        }
+    }
+}
+
+/// The per-entry boundary-edge counts of a level.
+///
+/// They are needed only to build the next level's counts (Pᵀ Cnt P), so the pyramid drops them
+/// once it has; the per-node sums that saliency uses stay in [`Level::count_cut`]. Stored as
+/// f32: counts enter only the contrast ratio Γᶜ, never a coupling.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub enum EntryCounts {
+    /// Every entry counts 1 (level 0, where counts would only repeat the adjacency).
+    #[default]
+    Unit,
+    /// One count per coupling entry.
+    Values(Vec<f32>),
+    /// No longer kept (the next level has been built).
+    Dropped,
 }
 
 /// One level of the pyramid.
 #[derive(Debug, Clone, Default)]
 pub struct Level {
     /// Off-diagonal couplings w̄_kl, after the rescale of §3.2.
-    pub coupling: SparseRows,
-    /// Fuzzy boundary-edge counts, aligned with `coupling` entries (never rescaled); empty means
-    /// every entry counts 1 (level 0, where it would only repeat the adjacency).
-    pub count: Vec<f64>,
-    /// Internal weight I_k (the Galerkin diagonal).
+    pub coupling: Couplings,
+    /// Fuzzy boundary-edge counts, aligned with `coupling` entries (never rescaled).
+    pub count: EntryCounts,
+    /// Σ_l Cnt_kl per node, the fuzzy number of boundary edges (empty at level 0, where it is
+    /// the degree).
+    pub count_cut: Vec<f64>,
+    /// Internal weight I_k (the Galerkin diagonal); empty at level 0, where it is 0.
     pub internal: Vec<f64>,
-    /// Fuzzy internal-edge count (the count product's diagonal).
+    /// Fuzzy internal-edge count (the count product's diagonal); empty at level 0.
     pub count_internal: Vec<f64>,
     /// Area (point count for point sets, vertex area for meshes).
     pub area: Vec<f64>,
     /// Area-weighted first moment of the curvature property f = κ_H/μ_κ (G = m1).
     pub m1: Vec<f64>,
-    /// Area-weighted second moment (Q = m2 − m1²).
+    /// Area-weighted second moment (Q = m2 − m1²); empty at level 0, where it is m1².
     pub m2: Vec<f64>,
-    /// Area-weighted centroid (relative coordinates), for the seed order's tie-break.
-    pub centroid: Vec<[f64; 3]>,
+    /// Area-weighted centroid (relative coordinates), for the seed order's tie-break (f32: it
+    /// only feeds 21-bit Morton keys).
+    pub centroid: Vec<[f32; 3]>,
 }
 
 impl Level {
@@ -144,31 +244,61 @@ impl Level {
     /// Q_k, the total curvature variance inside the aggregate.
     #[inline]
     pub fn variance(&self, k: usize) -> f64 {
-        (self.m2[k] - self.m1[k] * self.m1[k]).max(0.0)
+        (self.m2_at(k) - self.m1[k] * self.m1[k]).max(0.0)
+    }
+
+    /// The second moment of node `k` (m1² at level 0, whose nodes are points).
+    #[inline]
+    pub fn m2_at(&self, k: usize) -> f64 {
+        self.m2.get(k).copied().unwrap_or(self.m1[k] * self.m1[k])
     }
 
     /// Σ_l w̄_kl, the coupling to the rest (the coarse Laplacian's diagonal).
     pub fn cut(&self, k: usize) -> f64 {
-        self.coupling.row(k).1.iter().sum()
+        with_couplings!(&self.coupling, w => w.row(k).1.iter().map(|&v| f64::from(v)).sum())
     }
 
-    /// The count of coupling entry `e` (1 when counts are implicit).
+    /// I_k, the internal weight (0 at level 0).
+    #[inline]
+    pub fn internal_at(&self, k: usize) -> f64 {
+        self.internal.get(k).copied().unwrap_or(0.0)
+    }
+
+    /// The fuzzy internal-edge count (0 at level 0).
+    #[inline]
+    pub fn count_internal_at(&self, k: usize) -> f64 {
+        self.count_internal.get(k).copied().unwrap_or(0.0)
+    }
+
+    /// The count of coupling entry `e`.
+    ///
+    /// # Panics
+    /// If the per-entry counts were dropped (only the pyramid's last level is ever coarsened).
     #[inline]
     pub fn count_at(&self, e: usize) -> f64 {
-        if self.count.is_empty() {
-            1.0
-        } else {
-            self.count[e]
+        match &self.count {
+            EntryCounts::Unit => 1.0,
+            EntryCounts::Values(v) => v[e] as f64,
+            EntryCounts::Dropped => panic!("per-entry counts of a finished level were dropped"),
         }
     }
 
     /// Σ_l Cnt_kl, the fuzzy number of boundary edges.
     pub fn cut_count(&self, k: usize) -> f64 {
-        let (a, b) = (self.coupling.offsets[k], self.coupling.offsets[k + 1]);
-        if self.count.is_empty() {
-            (b - a) as f64
+        if self.count_cut.is_empty() {
+            self.coupling.cols(k).len() as f64
         } else {
-            self.count[a..b].iter().sum()
+            self.count_cut[k]
+        }
+    }
+
+    /// Sets the per-node count sums from the per-entry counts.
+    pub fn sum_counts(&mut self) {
+        if let EntryCounts::Values(v) = &self.count {
+            let o = self.coupling.offsets();
+            self.count_cut = (0..self.len())
+                .map(|k| v[o[k]..o[k + 1]].iter().map(|&c| c as f64).sum())
+                .collect();
         }
     }
 

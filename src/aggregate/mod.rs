@@ -19,7 +19,7 @@ use crate::graph::NeighborGraph;
 use crate::math::Vec3;
 use crate::similarity::{kappa, EdgeWeights};
 use coarsen::CoarsenParams;
-use level::{Level, SparseRows};
+use level::{Couplings, EntryCounts, Level, SparseRows};
 use rayon::prelude::*;
 use stats::Rescale;
 
@@ -74,21 +74,20 @@ pub struct Pyramid {
     pub levels: Vec<Level>,
     /// `interp[s]` = P^s, N_s × N_{s+1}.
     pub interp: Vec<SparseRows>,
-    /// `interp_t[s]` = (P^s)ᵀ.
-    pub interp_t: Vec<SparseRows>,
     /// Per-level measurements.
     pub reports: Vec<LevelReport>,
 }
 
 /// Level 0 from the fine graph, its weights and geometry (§1, §3.1: f = κ_H / μ_κ).
 ///
-/// Takes the graph and weights by value: level 0 is the fine graph, not a copy of it. Areas are
-/// the geometry's vertex areas for meshes, 1 per point for point sets.
+/// Takes the graph, weights and positions by value: level 0 is the fine graph, not a copy of it
+/// (the positions become its centroids; take them back from `levels[0].centroid`). Areas are the
+/// geometry's vertex areas for meshes, 1 per point for point sets.
 pub fn fine_level(
     graph: NeighborGraph,
     weights: EdgeWeights,
     geometry: &Geometry,
-    xyz: &[Vec3],
+    xyz: Vec<Vec3>,
 ) -> Level {
     let n = graph.len();
     let area: Vec<f64> = match &geometry.area {
@@ -99,21 +98,19 @@ pub fn fine_level(
         .map(|i| kappa(geometry, i) / weights.mean_kappa)
         .collect();
     Level {
-        coupling: SparseRows {
+        coupling: Couplings::F32(SparseRows {
             offsets: graph.offsets,
             cols: graph.targets,
             vals: weights.omega,
-        },
-        count: Vec::new(),
-        internal: vec![0.0; n],
-        count_internal: vec![0.0; n],
-        m2: f.iter().map(|x| x * x).collect(),
+        }),
+        count: EntryCounts::Unit,
+        count_cut: Vec::new(),
+        internal: Vec::new(),
+        count_internal: Vec::new(),
+        m2: Vec::new(),
         m1: f,
         area,
-        centroid: xyz
-            .iter()
-            .map(|p| [p[0] as f64, p[1] as f64, p[2] as f64])
-            .collect(),
+        centroid: xyz,
     }
 }
 
@@ -136,7 +133,6 @@ impl Pyramid {
         let (lo, inv) = bounds(&fine.centroid);
         let mut levels = vec![fine];
         let mut interp = Vec::new();
-        let mut interp_t = Vec::new();
         while levels.len() <= config.max_levels {
             let t = std::time::Instant::now();
             let cur = levels
@@ -149,23 +145,24 @@ impl Pyramid {
             let keys: Vec<u64> = cur
                 .centroid
                 .par_iter()
-                .map(|c| crate::math::morton([c[0] as f32, c[1] as f32, c[2] as f32], lo, inv))
+                .map(|&c| crate::math::morton(c, lo, inv))
                 .collect();
             let coarse_of = coarsen::select_seeds(cur, &keys, config.coarsen.theta);
             let coarse = coarse_of.iter().filter(|&&c| c != u32::MAX).count();
             // Isolated nodes (a mesh's unreferenced vertices, detached components already
             // collapsed) stay singleton seeds forever; the stall test counts the others only.
-            let isolated = (0..n).filter(|&i| cur.coupling.row(i).0.is_empty()).count();
+            let isolated = (0..n).filter(|&i| cur.coupling.cols(i).is_empty()).count();
             if (coarse - isolated) as f64 > config.stall_ratio * (n - isolated) as f64 {
                 break;
             }
             let p = coarsen::interpolation(cur, &coarse_of, &config.coarsen);
             let pt = p.transpose(coarse);
-            let g = galerkin::galerkin(cur, &p, &pt, coarse);
             let (area, m1, m2, centroid) = stats::coarse_moments(cur, &pt);
+            let g = galerkin::galerkin(cur, &p, pt, coarse);
             let mut next = Level {
-                coupling: g.coupling,
-                count: g.count,
+                coupling: Couplings::F64(g.coupling),
+                count: EntryCounts::Values(g.count),
+                count_cut: Vec::new(),
                 internal: g.internal,
                 count_internal: g.count_internal,
                 area,
@@ -179,6 +176,11 @@ impl Pyramid {
             if pruned {
                 prune(&mut next);
             }
+            next.sum_counts();
+            // The finer level's per-entry counts served their only purpose.
+            if let Some(prev) = levels.last_mut() {
+                prev.count = EntryCounts::Dropped;
+            }
             reports.push(LevelReport {
                 level: s,
                 nodes: coarse,
@@ -189,12 +191,10 @@ impl Pyramid {
             });
             levels.push(next);
             interp.push(p);
-            interp_t.push(pt);
         }
         Pyramid {
             levels,
             interp,
-            interp_t,
             reports,
         }
     }
@@ -204,34 +204,76 @@ impl Pyramid {
         self.levels.len() - 1
     }
 
+    /// (P^s)ᵀ for s < `levels`, for top-down passes (refinement). The pyramid does not keep
+    /// them: they are the same entries as P, and at 1M points they cost 50 MB of the peak.
+    pub fn transposes(&self, levels: usize) -> Vec<SparseRows> {
+        self.interp[..levels.min(self.interp.len())]
+            .par_iter()
+            .enumerate()
+            .map(|(s, p)| p.transpose(self.levels[s + 1].len()))
+            .collect()
+    }
+
+    /// Drops every level's couplings and counts (after refinement, which is their last use);
+    /// areas, moments, reports and P stay, so [`Pyramid::hard_assignment`] still works.
+    pub fn drop_couplings(&mut self) {
+        for level in &mut self.levels {
+            level.coupling = Couplings::default();
+            level.count = EntryCounts::Dropped;
+        }
+    }
+
     /// Each level-0 node's level-`m` aggregate: the coarse node with the largest entry of
     /// P⁰⋯P^{m−1} (ties: smaller index), computed exactly top-down with sparse rows.
+    ///
+    /// Complexity: O(Σ_s nnz(P^s) · r) for rows of r entries; rows are kept flat per level.
     pub fn hard_assignment(&self, m: usize) -> Vec<u32> {
         let m = m.min(self.top());
-        // rows[k] at level s: sparse (coarse-m node, weight), sorted by node.
-        let mut rows: Vec<Vec<(u32, f64)>> = (0..self.levels[m].len())
-            .map(|k| vec![(k as u32, 1.0)])
-            .collect();
+        // Rows at level s: sparse (coarse-m node, weight), sorted by node, flat.
+        let mut offsets: Vec<usize> = (0..=self.levels[m].len()).collect();
+        let mut entries: Vec<(u32, f64)> =
+            (0..self.levels[m].len()).map(|k| (k as u32, 1.0)).collect();
         for s in (0..m).rev() {
             let p = &self.interp[s];
-            rows = (0..p.rows())
+            let n = p.rows();
+            let chunk = (n / (8 * rayon::current_num_threads().max(1))).max(1 << 10);
+            // Per chunk of rows: running row ends and the entries.
+            type Flat = (Vec<usize>, Vec<(u32, f64)>);
+            let parts: Vec<Flat> = (0..n.div_ceil(chunk))
                 .into_par_iter()
-                .with_min_len(1 << 10)
-                .map(|i| {
-                    let (cs, ps) = p.row(i);
+                .map(|c| {
+                    let mut ends = Vec::new();
+                    let mut out: Vec<(u32, f64)> = Vec::new();
                     let mut acc: Vec<(u32, f64)> = Vec::new();
-                    for (&c, &pv) in cs.iter().zip(ps) {
-                        for &(t, w) in &rows[c as usize] {
-                            acc.push((t, pv * w));
+                    for i in c * chunk..((c + 1) * chunk).min(n) {
+                        let (cs, ps) = p.row(i);
+                        acc.clear();
+                        for (&c, &pv) in cs.iter().zip(ps) {
+                            let r = &entries[offsets[c as usize]..offsets[c as usize + 1]];
+                            acc.extend(r.iter().map(|&(t, w)| (t, pv * w)));
                         }
+                        level::merge_sparse_into(&mut acc, &mut out);
+                        ends.push(out.len());
                     }
-                    level::merge_sparse(acc)
+                    (ends, out)
                 })
                 .collect();
+            let total: usize = parts.iter().map(|x| x.1.len()).sum();
+            let mut next_offsets = Vec::with_capacity(n + 1);
+            next_offsets.push(0);
+            let mut next_entries = Vec::with_capacity(total);
+            for (ends, out) in parts {
+                let base = next_entries.len();
+                next_offsets.extend(ends.iter().map(|e| base + e));
+                next_entries.extend_from_slice(&out);
+            }
+            offsets = next_offsets;
+            entries = next_entries;
         }
-        rows.into_iter()
-            .map(|r| {
-                r.iter()
+        (0..offsets.len() - 1)
+            .map(|i| {
+                entries[offsets[i]..offsets[i + 1]]
+                    .iter()
                     .fold((u32::MAX, f64::NEG_INFINITY), |best, &(t, w)| {
                         if w > best.1 {
                             (t, w)
@@ -245,13 +287,13 @@ impl Pyramid {
     }
 }
 
-fn bounds(c: &[[f64; 3]]) -> ([f32; 3], f32) {
+fn bounds(c: &[[f32; 3]]) -> ([f32; 3], f32) {
     let mut lo = [f32::INFINITY; 3];
     let mut hi = [f32::NEG_INFINITY; 3];
     for p in c {
         for a in 0..3 {
-            lo[a] = lo[a].min(p[a] as f32);
-            hi[a] = hi[a].max(p[a] as f32);
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
         }
     }
     let ext = (0..3).map(|a| hi[a] - lo[a]).fold(0.0f32, f32::max);
@@ -262,26 +304,32 @@ fn bounds(c: &[[f64; 3]]) -> ([f32; 3], f32) {
 fn prune(level: &mut Level) {
     let n = level.len();
     let degree: Vec<f64> = (0..n).map(|k| level.cut(k)).collect();
+    let old_counts = std::mem::take(&mut level.count);
+    let count_of = |e: usize| match &old_counts {
+        EntryCounts::Values(v) => v[e],
+        _ => 1.0,
+    };
+    let w = level.coupling.coarse_mut();
     let keep = |k: usize, e: usize| -> bool {
-        let l = level.coupling.cols[e] as usize;
-        let w = level.coupling.vals[e];
-        w >= 1e-3 * degree[k] && w >= 1e-3 * degree[l]
+        let l = w.cols[e] as usize;
+        let v = w.vals[e];
+        v >= 1e-3 * degree[k] && v >= 1e-3 * degree[l]
     };
     let mut rows = Vec::with_capacity(n);
-    let mut counts = Vec::with_capacity(level.count.len());
+    let mut counts = Vec::new();
     for k in 0..n {
-        let (a, b) = (level.coupling.offsets[k], level.coupling.offsets[k + 1]);
+        let (a, b) = (w.offsets[k], w.offsets[k + 1]);
         let mut cols = Vec::new();
         let mut vals = Vec::new();
         for e in a..b {
             if keep(k, e) {
-                cols.push(level.coupling.cols[e]);
-                vals.push(level.coupling.vals[e]);
-                counts.push(level.count_at(e));
+                cols.push(w.cols[e]);
+                vals.push(w.vals[e]);
+                counts.push(count_of(e));
             }
         }
         rows.push((cols, vals));
     }
-    level.coupling = SparseRows::from_rows(rows);
-    level.count = counts;
+    *w = SparseRows::from_rows(rows);
+    level.count = EntryCounts::Values(counts);
 }

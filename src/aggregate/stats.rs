@@ -91,14 +91,14 @@ impl Rescale {
         } else {
             1.0
         };
-        let mut vals = std::mem::take(&mut level.coupling.vals);
+        let mut w = std::mem::take(level.coupling.coarse_mut());
         let lv = &*level;
-        crate::graph::rows_mut(&mut vals, &lv.coupling.offsets)
+        crate::graph::rows_mut(&mut w.vals, &w.offsets)
             .into_par_iter()
             .enumerate()
             .with_min_len(1 << 10)
             .for_each(|(k, row)| {
-                let cols = &lv.coupling.cols[lv.coupling.offsets[k]..lv.coupling.offsets[k + 1]];
+                let cols = &w.cols[w.offsets[k]..w.offsets[k + 1]];
                 for (v, &l) in row.iter_mut().zip(cols) {
                     let l = l as usize;
                     // φ is symmetric in (k, l) by construction: evaluate it from the smaller end.
@@ -111,7 +111,7 @@ impl Rescale {
                     *v *= phi;
                 }
             });
-        level.coupling.vals = vals;
+        *level.coupling.coarse_mut() = w;
     }
 }
 
@@ -120,8 +120,8 @@ impl Rescale {
 pub fn coarse_moments(
     fine: &Level,
     pt: &SparseRows,
-) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<[f64; 3]>) {
-    let per: Vec<(f64, f64, f64, [f64; 3])> = (0..pt.rows())
+) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<[f32; 3]>) {
+    let per: Vec<(f64, f64, f64, [f32; 3])> = (0..pt.rows())
         .into_par_iter()
         .with_min_len(1 << 10)
         .map(|k| {
@@ -133,9 +133,9 @@ pub fn coarse_moments(
                 let w = p_ik * fine.area[i];
                 area += w;
                 m1 += w * fine.m1[i];
-                m2 += w * fine.m2[i];
+                m2 += w * fine.m2_at(i);
                 for (ca, fa) in c.iter_mut().zip(fine.centroid[i]) {
-                    *ca += w * fa;
+                    *ca += w * fa as f64;
                 }
             }
             let inv = if area > 0.0 { 1.0 / area } else { 0.0 };
@@ -143,7 +143,11 @@ pub fn coarse_moments(
                 area,
                 m1 * inv,
                 m2 * inv,
-                [c[0] * inv, c[1] * inv, c[2] * inv],
+                [
+                    (c[0] * inv) as f32,
+                    (c[1] * inv) as f32,
+                    (c[2] * inv) as f32,
+                ],
             )
         })
         .collect();

@@ -36,11 +36,13 @@ impl Default for RefineParams {
 }
 
 /// The refined indicator of aggregate `node` at `level` on the finest level: sorted
-/// `(point, u)` with u > 0.
+/// `(point, u)` with u > 0. `interp_t[s]` is (P^s)ᵀ for every s < `level`
+/// ([`Pyramid::transposes`]).
 ///
 /// Complexity: O(|support| · degree) per level.
 pub fn refine(
     pyramid: &Pyramid,
+    interp_t: &[crate::aggregate::level::SparseRows],
     level: usize,
     node: u32,
     params: &RefineParams,
@@ -57,7 +59,7 @@ pub fn refine(
     };
     let mut u: Vec<(u32, f64)> = vec![(node, 1.0)];
     for s in (1..=level).rev() {
-        let pt = &pyramid.interp_t[s - 1];
+        let pt = &interp_t[s - 1];
         let mut fine: Vec<(u32, f64)> = Vec::new();
         for &(c, v) in &u {
             let (children, p) = pt.row(c as usize);
@@ -75,34 +77,36 @@ pub fn refine(
                 v >= d1 && v <= d2
             })
             .collect();
-        let w = &pyramid.levels[s - 1].coupling;
-        for _ in 0..params.sweeps {
-            for &i in &band {
-                let (js, ws) = w.row(i as usize);
-                let (mut num, mut den) = (0.0, 0.0);
-                for (&j, &wij) in js.iter().zip(ws) {
-                    num += wij * values.get(&j).copied().unwrap_or(0.0);
-                    den += wij;
-                }
-                if den <= 0.0 {
-                    continue;
-                }
-                let avg = num / den;
-                let new = match params.relax {
-                    Relax::PaperLiteral => {
-                        if avg < d1 {
-                            0.0
-                        } else if avg > d2 {
-                            1.0
-                        } else {
-                            values[&i]
-                        }
+        crate::with_couplings!(&pyramid.levels[s - 1].coupling, w => {
+            for _ in 0..params.sweeps {
+                for &i in &band {
+                    let (js, ws) = w.row(i as usize);
+                    let (mut num, mut den) = (0.0, 0.0);
+                    for (&j, &wij) in js.iter().zip(ws) {
+                        let wij = f64::from(wij);
+                        num += wij * values.get(&j).copied().unwrap_or(0.0);
+                        den += wij;
                     }
-                    Relax::SwaRelax => snap(avg),
-                };
-                values.insert(i, new);
+                    if den <= 0.0 {
+                        continue;
+                    }
+                    let avg = num / den;
+                    let new = match params.relax {
+                        Relax::PaperLiteral => {
+                            if avg < d1 {
+                                0.0
+                            } else if avg > d2 {
+                                1.0
+                            } else {
+                                values[&i]
+                            }
+                        }
+                        Relax::SwaRelax => snap(avg),
+                    };
+                    values.insert(i, new);
+                }
             }
-        }
+        });
         u = merged
             .iter()
             .map(|&(i, _)| (i, values[&i]))

@@ -1,4 +1,5 @@
-//! Memory-mapping of input files: the only `unsafe` in hagg.
+//! Memory-mapping of input files: the only `unsafe` in the library (the binary has one more,
+//! an allocator tunable in `main.rs`).
 
 use crate::error::{Error, Result};
 use std::path::Path;
