@@ -113,32 +113,46 @@ pub fn sample(shape: Shape, n: usize, noise: f64, order: Order, seed: u64) -> Sa
             }
             perm
         }
-        Order::Morton => {
-            let mut lo = [f32::INFINITY; 3];
-            let mut hi = [f32::NEG_INFINITY; 3];
-            for p in &xyz {
-                for a in 0..3 {
-                    lo[a] = lo[a].min(p[a] as f32);
-                    hi[a] = hi[a].max(p[a] as f32);
-                }
-            }
-            let ext = (0..3).map(|a| hi[a] - lo[a]).fold(0.0f32, f32::max);
-            let inv = if ext > 0.0 { 1.0 / ext } else { 0.0 };
-            let mut keyed: Vec<(u64, usize)> = xyz
-                .iter()
-                .enumerate()
-                .map(|(i, p)| {
-                    let q = [p[0] as f32, p[1] as f32, p[2] as f32];
-                    (crate::math::morton(q, lo, inv), i)
-                })
-                .collect();
-            keyed.sort_unstable();
-            keyed.into_iter().map(|(_, i)| i).collect()
-        }
+        Order::Morton => morton_permutation(&xyz),
     };
     Sample {
         xyz: perm.iter().map(|&i| xyz[i]).collect(),
         normals: perm.iter().map(|&i| normals[i]).collect(),
+    }
+}
+
+/// The permutation that sorts `xyz` along the Morton curve (ties by index).
+pub fn morton_permutation(xyz: &[[f64; 3]]) -> Vec<usize> {
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for p in xyz {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a] as f32);
+            hi[a] = hi[a].max(p[a] as f32);
+        }
+    }
+    let ext = (0..3).map(|a| hi[a] - lo[a]).fold(0.0f32, f32::max);
+    let inv = if ext > 0.0 { 1.0 / ext } else { 0.0 };
+    let mut keyed: Vec<(u64, usize)> = xyz
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let q = [p[0] as f32, p[1] as f32, p[2] as f32];
+            (crate::math::morton(q, lo, inv), i)
+        })
+        .collect();
+    keyed.sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
+}
+
+/// `scene` with its points (and labels) in the order `perm`.
+pub fn permute(scene: &Scene, perm: &[usize]) -> Scene {
+    Scene {
+        sample: Sample {
+            xyz: perm.iter().map(|&i| scene.sample.xyz[i]).collect(),
+            normals: perm.iter().map(|&i| scene.sample.normals[i]).collect(),
+        },
+        labels: perm.iter().map(|&i| scene.labels[i]).collect(),
     }
 }
 
@@ -233,6 +247,36 @@ pub enum Primitive {
 }
 
 impl Primitive {
+    /// Axis-aligned bounds.
+    fn bounds(&self) -> ([f64; 3], [f64; 3]) {
+        match *self {
+            Primitive::Sphere {
+                center: c,
+                radius: r,
+            } => (
+                [c[0] - r, c[1] - r, c[2] - r],
+                [c[0] + r, c[1] + r, c[2] + r],
+            ),
+            Primitive::Box { lo, hi } => (lo, hi),
+            Primitive::Cylinder {
+                base: b,
+                radius: r,
+                height: h,
+            } => ([b[0] - r, b[1] - r, b[2]], [b[0] + r, b[1] + r, b[2] + h]),
+            Primitive::Torus {
+                center: c,
+                major,
+                minor,
+            } => {
+                let (rr, m) = (major + minor, minor);
+                (
+                    [c[0] - rr, c[1] - m, c[2] - rr],
+                    [c[0] + rr, c[1] + m, c[2] + rr],
+                )
+            }
+        }
+    }
+
     fn area(&self) -> f64 {
         match *self {
             Primitive::Sphere { radius, .. } => 4.0 * std::f64::consts::PI * radius * radius,
@@ -460,19 +504,130 @@ pub fn eight_parts() -> Vec<Primitive> {
     parts
 }
 
+/// A seeded layout of touching parts: a ground slab (4 × 3 × 0.3) and one primitive per cell of a
+/// 3 × 2 grid on it, each a sphere, upright cylinder, upright torus or box of random size, resting
+/// on the slab and sunk into it slightly so the union is one connected surface. Part 0 is the
+/// slab; parts 1–6 follow the cells.
+pub fn random_layout(seed: u64) -> Vec<Primitive> {
+    let mut rng = Rng::new(seed ^ 0x5eed_1a70_u64);
+    let top = 0.3;
+    let mut parts = vec![Primitive::Box {
+        lo: [0.0, 0.0, 0.0],
+        hi: [4.0, 3.0, top],
+    }];
+    let (cw, ch) = (4.0 / 3.0, 3.0 / 2.0);
+    let mut between = |lo: f64, hi: f64| lo + (hi - lo) * rng.uniform();
+    for cell in 0..6 {
+        let (cx, cy) = (
+            (cell % 3) as f64 * cw + cw / 2.0,
+            (cell / 3) as f64 * ch + ch / 2.0,
+        );
+        let kind = (between(0.0, 4.0) as usize).min(3);
+        let part = match kind {
+            0 => {
+                let radius = between(0.3, 0.55);
+                Primitive::Sphere {
+                    center: [cx, cy, top + radius - 0.06],
+                    radius,
+                }
+            }
+            1 => Primitive::Cylinder {
+                base: [cx, cy, top - 0.02],
+                radius: between(0.12, 0.3),
+                height: between(0.6, 1.4),
+            },
+            2 => {
+                let (major, minor) = (between(0.3, 0.45), between(0.1, 0.16));
+                Primitive::Torus {
+                    center: [cx, cy, top + major + minor - 0.04],
+                    major,
+                    minor,
+                }
+            }
+            _ => {
+                let (hx, hy, h) = (between(0.25, 0.5), between(0.25, 0.55), between(0.3, 0.9));
+                Primitive::Box {
+                    lo: [cx - hx, cy - hy, top - 0.02],
+                    hi: [cx + hx, cy + hy, top + h],
+                }
+            }
+        };
+        parts.push(part);
+    }
+    parts
+}
+
 /// Samples about `n` points uniformly over the union surface of `parts` (points inside another
 /// part are dropped), with Gaussian noise `noise` along the normal, shuffled.
 pub fn scene(parts: &[Primitive], n: usize, noise: f64, seed: u64) -> Scene {
+    scene_with(parts, n, noise, 1.0, seed)
+}
+
+/// [`scene`] with LiDAR-like density falloff: a sensor beyond the scene's −x end, above it, sees
+/// density falling with distance r as r^−γ, γ chosen so the nearest and farthest parts of the
+/// scene differ by `falloff` (1 = uniform). About `n` points are kept either way.
+pub fn scene_with(parts: &[Primitive], n: usize, noise: f64, falloff: f64, seed: u64) -> Scene {
     let mut rng = Rng::new(seed);
     let total: f64 = parts.iter().map(|p| p.area()).sum();
+    // The sensor and the distance range, from a pilot sample of the surface (its own stream, so
+    // a uniform scene is the same for any falloff code path).
+    let mut pilot_rng = Rng::new(seed ^ 0x9e37_79b9_7f4a_7c15);
+    let pilot: Vec<[f64; 3]> = (0..if falloff > 1.0 { 20_000 } else { 0 })
+        .map(|_| {
+            let mut r = pilot_rng.uniform() * total;
+            let part = parts
+                .iter()
+                .find(|p| {
+                    r -= p.area();
+                    r <= 0.0
+                })
+                .unwrap_or(&parts[parts.len() - 1]);
+            part.sample(&mut pilot_rng).0
+        })
+        .collect();
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in &pilot {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    let extent = (hi[0] - lo[0]).max(1e-9);
+    let sensor = [
+        lo[0] - 0.5 * extent,
+        0.5 * (lo[1] + hi[1]),
+        hi[2] + 0.5 * extent,
+    ];
+    let dist = |p: [f64; 3]| {
+        ((p[0] - sensor[0]).powi(2) + (p[1] - sensor[1]).powi(2) + (p[2] - sensor[2]).powi(2))
+            .sqrt()
+    };
+    let (rmin, rmax) = pilot.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &p| {
+        (a.min(dist(p)), b.max(dist(p)))
+    });
+    let gamma = if falloff > 1.0 && rmax > rmin {
+        falloff.ln() / (rmax / rmin).ln()
+    } else {
+        0.0
+    };
+    let keep = |p: [f64; 3]| (rmin / dist(p)).powf(gamma).min(1.0);
+    let mean_keep = if pilot.is_empty() {
+        1.0
+    } else {
+        pilot.iter().map(|&p| keep(p)).sum::<f64>() / pilot.len() as f64
+    };
+    let wanted = n as f64 / mean_keep.max(1e-6);
     let mut xyz = Vec::with_capacity(n);
     let mut normals = Vec::with_capacity(n);
     let mut labels = Vec::with_capacity(n);
     for (k, part) in parts.iter().enumerate() {
-        let m = (n as f64 * part.area() / total).round() as usize;
+        let m = (wanted * part.area() / total).round() as usize;
         for _ in 0..m {
             let (p, nrm) = part.sample(&mut rng);
             if parts.iter().enumerate().any(|(j, q)| j != k && q.inside(p)) {
+                continue;
+            }
+            if gamma > 0.0 && rng.uniform() >= keep(p) {
                 continue;
             }
             let e = noise * rng.normal();
@@ -494,4 +649,17 @@ pub fn scene(parts: &[Primitive], n: usize, noise: f64, seed: u64) -> Scene {
         },
         labels: perm.iter().map(|&i| labels[i]).collect(),
     }
+}
+
+/// The diagonal of the axis-aligned box of `parts`' surfaces (noise is given relative to it).
+pub fn scene_diagonal(parts: &[Primitive]) -> f64 {
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in parts {
+        let (a, b) = p.bounds();
+        for i in 0..3 {
+            lo[i] = lo[i].min(a[i]);
+            hi[i] = hi[i].max(b[i]);
+        }
+    }
+    ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt()
 }

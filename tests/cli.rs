@@ -187,3 +187,77 @@ fn report_has_counts_graph_and_timings() {
         "{head}"
     );
 }
+
+#[test]
+fn generate_writes_scenes_with_ground_truth_and_falloff() {
+    use hagg::cloud::{Column, Source, Values};
+    let dir = tempdir("gen-scene");
+    let part_and_x = |args: &[&str]| -> (Vec<i32>, Vec<f32>) {
+        let out = dir.join("scene.ply");
+        let mut all: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"generate"];
+        for a in args {
+            all.push(a);
+        }
+        all.push(&"-o");
+        all.push(&out);
+        let (code, _, err) = run(&all);
+        assert_eq!(code, 0, "{err}");
+        let cloud = hagg::io::read(&out).unwrap();
+        let Source::Ply(ply) = &cloud.source else {
+            panic!("not a PLY source")
+        };
+        let vertex = &ply.elements[ply.vertex.expect("a vertex element")];
+        let part = match &vertex.property("part").expect("a part property").values {
+            Values::Scalar(Column::I32(v)) => v.clone(),
+            other => panic!("part is {other:?}"),
+        };
+        (part, cloud.xyz.iter().map(|p| p[0]).collect())
+    };
+    let (uniform, x_uniform) = part_and_x(&["eight-parts", "-n", "20000", "--noise", "0.001"]);
+    let mut ids = uniform.clone();
+    ids.sort_unstable();
+    ids.dedup();
+    assert_eq!(ids, (0..8).collect::<Vec<i32>>());
+    assert!(
+        (19_000..=21_000).contains(&uniform.len()),
+        "{}",
+        uniform.len()
+    );
+    // Falloff: the sensor is beyond the −x end, so the near half holds more of the points.
+    let (falloff, x_falloff) = part_and_x(&["eight-parts", "-n", "20000", "--falloff", "10"]);
+    assert!(
+        (18_000..=22_000).contains(&falloff.len()),
+        "{}",
+        falloff.len()
+    );
+    let near = |x: &[f32]| {
+        let mid = x.iter().fold(f32::INFINITY, |a, &b| a.min(b))
+            + 0.5
+                * (x.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b))
+                    - x.iter().fold(f32::INFINITY, |a, &b| a.min(b)));
+        x.iter().filter(|&&v| v < mid).count() as f64 / x.len() as f64
+    };
+    assert!(
+        near(&x_falloff) > near(&x_uniform) + 0.1,
+        "near half: {} with falloff, {} uniform",
+        near(&x_falloff),
+        near(&x_uniform)
+    );
+    // A layout is the same arrangement whatever seed samples it: 7 parts, same extent.
+    let (a, xa) = part_and_x(&["layout", "--layout", "3", "-n", "20000", "--seed", "1"]);
+    let (_, xb) = part_and_x(&["layout", "--layout", "3", "-n", "20000", "--seed", "2"]);
+    assert_eq!(a.iter().max(), Some(&6));
+    let span = |x: &[f32]| x.iter().fold(f32::NEG_INFINITY, |m, &v| m.max(v));
+    assert!((span(&xa) - span(&xb)).abs() < 0.05);
+    fails_with(
+        &[
+            &"generate",
+            &"snowman",
+            &"--falloff",
+            &"0.5",
+            &"-o",
+            &dir.join("x.ply"),
+        ],
+        &["--falloff", "0.5"],
+    );
+}

@@ -158,6 +158,16 @@ pub enum ShapeArg {
     Plane,
     /// A unit sphere with smooth bumps of height 0.1.
     BumpySphere,
+    /// Scene: spheres of radius 1 and 0.6, touching (ALGORITHM.md §10 test 1a); writes `part`.
+    Snowman,
+    /// Scene: a cube with a sphere resting on it (§10 test 1b); writes `part`.
+    SphereOnCube,
+    /// Scene: a box, a sphere and an upright torus on it, a table on four thin legs beside it
+    /// (8 parts); writes `part`.
+    EightParts,
+    /// Scene: a slab with six random primitives on it, chosen by --layout (7 parts); writes
+    /// `part`.
+    Layout,
 }
 
 /// Point orders `hagg generate` can write.
@@ -181,10 +191,19 @@ pub struct GenerateArgs {
     /// Number of points.
     #[arg(short, long, default_value_t = 100_000)]
     pub n: usize,
-    /// Standard deviation of the Gaussian noise along the normal, in units of the shape's size
-    /// (radius 1, or half-width 1 for the plane).
+    /// Standard deviation of the Gaussian noise along the normal: for shapes in units of their
+    /// size (radius 1, or half-width 1 for the plane); for scenes as a fraction of the scene's
+    /// bounding-box diagonal (0.001 = 0.1%).
     #[arg(long, default_value_t = 0.0)]
     pub noise: f64,
+    /// Scenes only: LiDAR-like density falloff, the ratio of the densest to the sparsest point
+    /// density over the scene, seen from a sensor beyond one end and above it (1 = uniform).
+    #[arg(long, default_value_t = 1.0, value_name = "RATIO")]
+    pub falloff: f64,
+    /// Scenes only: which random layout `layout` draws (any integer; the same number gives the
+    /// same arrangement, whatever --seed samples it).
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub layout: u64,
     /// Random seed: the same seed gives the same file.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,

@@ -5,7 +5,7 @@ pub mod args;
 pub mod config;
 pub mod progress;
 
-use crate::cloud::{PointCloud, Source, Values};
+use crate::cloud::{Column, PointCloud, Source, Values};
 use crate::pipeline::Progress;
 use crate::{io, pipeline};
 use anyhow::{Context, Result};
@@ -263,21 +263,46 @@ fn write_outputs(
 
 fn generate(a: &GenerateArgs) -> Result<()> {
     use crate::synthetic::{self, Order, Shape};
-    let shape = match a.shape {
-        args::ShapeArg::Sphere => Shape::Sphere,
-        args::ShapeArg::Plane => Shape::Plane,
-        args::ShapeArg::BumpySphere => Shape::BumpySphere,
-    };
-    let order = match a.order {
-        args::OrderArg::Shuffled => Order::Shuffled,
-        args::OrderArg::Morton => Order::Morton,
-    };
     if !(a.noise >= 0.0 && a.noise.is_finite()) {
         anyhow::bail!(
             "invalid parameter --noise: {} must be a finite value >= 0",
             a.noise
         );
     }
+    if !(a.falloff >= 1.0 && a.falloff.is_finite()) {
+        anyhow::bail!(
+            "invalid parameter --falloff: {} must be a finite ratio >= 1 (1 = uniform density)",
+            a.falloff
+        );
+    }
+    let scene = match a.shape {
+        args::ShapeArg::Snowman => Some(synthetic::snowman()),
+        args::ShapeArg::SphereOnCube => Some(synthetic::sphere_on_cube()),
+        args::ShapeArg::EightParts => Some(synthetic::eight_parts()),
+        args::ShapeArg::Layout => Some(synthetic::random_layout(a.layout)),
+        _ => None,
+    };
+    if let Some(parts) = scene {
+        let noise = a.noise * synthetic::scene_diagonal(&parts);
+        let mut scene = synthetic::scene_with(&parts, a.n, noise, a.falloff, a.seed);
+        if a.order == args::OrderArg::Morton {
+            let perm = synthetic::morton_permutation(&scene.sample.xyz);
+            scene = synthetic::permute(&scene, &perm);
+        }
+        let cloud = synthetic::to_cloud(&scene.sample, a.normals);
+        let part = vec![("part".to_string(), Column::I32(scene.labels))];
+        io::write_cloud(&a.output, &cloud, &part, &io::WriteOptions::default())?;
+        return Ok(());
+    }
+    let shape = match a.shape {
+        args::ShapeArg::Sphere => Shape::Sphere,
+        args::ShapeArg::Plane => Shape::Plane,
+        _ => Shape::BumpySphere,
+    };
+    let order = match a.order {
+        args::OrderArg::Shuffled => Order::Shuffled,
+        args::OrderArg::Morton => Order::Morton,
+    };
     let sample = synthetic::sample(shape, a.n, a.noise, order, a.seed);
     let cloud = synthetic::to_cloud(&sample, a.normals);
     io::write_cloud(&a.output, &cloud, &[], &io::WriteOptions::default())?;
