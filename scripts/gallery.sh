@@ -22,4 +22,7 @@ $HAGG render "$TMP/table.ply" -o "$OUT/table-curvature.png" --views iso,top,fron
 # hagg segment on the Swiss airborne tile: salient parts (the tree clumps) on the terrain.
 $HAGG segment "$DATA/lidar/vol_total.las" -o "$TMP/vol.laz" -q
 $HAGG render "$TMP/vol.laz" -o "$OUT/vol-segments.png" --color-by label --view top --size 900x600
+# The elephant mesh's level-8 aggregates (15): legs, trunk, ears and tail are parts of their own.
+$HAGG segment "$DATA/meshes/refined_elephant.ply" -o "$TMP/elephant.ply" --levels 8 -q
+$HAGG render "$TMP/elephant.ply" -o "$OUT/elephant-level8.png" --color-by level_8 --size 800x600
 ls -l "$OUT"
