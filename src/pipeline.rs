@@ -32,6 +32,12 @@ pub struct FeaturesConfig {
     pub k: usize,
     /// Neighbours for normals, curvature and convexity (ALGORITHM.md §5.1: k_geom).
     pub geom_k: usize,
+    /// Choose k_geom from the data instead (§13's rule, [`choose_geom_k`]); `geom_k` is then
+    /// ignored.
+    pub geom_k_auto: bool,
+    /// The rule's feature radius (absolute units): the smallest curvature that must separate
+    /// parts is 1 / this. `None`: a sixth of the bounding-box diagonal.
+    pub feature_radius: Option<f64>,
     /// Which graph to build.
     pub graph: GraphMode,
 }
@@ -41,8 +47,77 @@ impl Default for FeaturesConfig {
         FeaturesConfig {
             k: 20,
             geom_k: 40,
+            geom_k_auto: false,
+            feature_radius: None,
             graph: GraphMode::Auto,
         }
+    }
+}
+
+/// The bounding-box diagonal over which [`FeaturesConfig::feature_radius`] defaults to a sixth.
+pub const FEATURE_RADIUS_OF_DIAGONAL: f64 = 1.0 / 6.0;
+
+/// What the data-driven choice of k_geom measured (ALGORITHM.md §13).
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct ScaleReport {
+    /// σ̂: median rms residual of the k = 20 plane fits (absolute units), on a subsample.
+    pub noise: f64,
+    /// h̄²: median area per point, π r₂₀² / 20.
+    pub area_per_point: f64,
+    /// The feature radius R (H_min = 1/R).
+    pub feature_radius: f64,
+    /// ⌈π σ̂ R / h̄²⌉ before clamping.
+    pub rule: f64,
+    /// The k_geom used: the rule clamped to [20, 160].
+    pub geom_k: usize,
+    /// Points the estimate was made on.
+    pub sampled: usize,
+}
+
+/// §13's rule for the geometry neighbourhood: the curvature signal δ·n ≈ H ρ̄²/2 of the smallest
+/// curvature H_min = 1/R that must separate parts has to exceed the noise σ̂, which with the
+/// neighbourhood's area k·h̄² gives k_geom = ⌈4π σ̂ / (h̄² · 4 · H_min)⌉ = ⌈π σ̂ R / h̄²⌉, clamped to
+/// [20, 160]. σ̂ and h̄² are medians over at most 20,000 points (every ⌈N/20000⌉-th in Morton
+/// order) of their 20-neighbour plane fits.
+pub fn choose_geom_k(xyz: &[Vec3], index: &KnnIndex, feature_radius: f64) -> ScaleReport {
+    let n = xyz.len();
+    let stride = n.div_ceil(20_000).max(1);
+    let sample: Vec<u32> = (0..n).step_by(stride).map(|i| i as u32).collect();
+    let mut noise = Vec::with_capacity(sample.len());
+    let mut area = Vec::with_capacity(sample.len());
+    index.knn_blocks_of(xyz, &sample, 20, |block| {
+        for r in 0..block.len {
+            let (idx, d2) = block.row(r);
+            if idx.len() < 20 {
+                continue;
+            }
+            let i = sample[block.start + r] as usize;
+            if let Some(res) = geometry::points::plane_residual(xyz, i, idx) {
+                noise.push(res);
+                area.push(std::f64::consts::PI * d2[19] as f64 / 20.0);
+            }
+        }
+    });
+    let median = |v: &mut Vec<f64>| {
+        if v.is_empty() {
+            return 0.0;
+        }
+        let m = v.len() / 2;
+        *v.select_nth_unstable_by(m, f64::total_cmp).1
+    };
+    let (sigma, h2) = (median(&mut noise), median(&mut area));
+    let rule = if h2 > 0.0 {
+        (std::f64::consts::PI * sigma * feature_radius / h2).ceil()
+    } else {
+        20.0
+    };
+    ScaleReport {
+        noise: sigma,
+        area_per_point: h2,
+        feature_radius,
+        rule,
+        geom_k: rule.clamp(20.0, 160.0) as usize,
+        sampled: noise.len(),
     }
 }
 
@@ -138,6 +213,11 @@ pub struct FeaturesReport {
     pub median_spacing: Option<f64>,
     /// `input normals`, `mesh winding`, or `unoriented` (PCA normals have no inside).
     pub normal_orientation: &'static str,
+    /// The geometry neighbourhood used (k-NN graphs; 0 for meshes).
+    pub geom_k: usize,
+    /// The data-driven choice of k_geom, when asked for.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scale: Option<ScaleReport>,
     /// Per-stage wall-clock times.
     pub timings: Vec<Timing>,
 }
@@ -218,6 +298,7 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
         .map(|n| order.par_iter().map(|&i| n[i as usize]).collect());
     laps.lap("sort");
     let n = xyz.len();
+    let mut scale: Option<ScaleReport> = None;
     let (graph, geometry, mesh_diag, median_spacing) = match mode {
         GraphMode::Mesh => {
             let mut rank = vec![u32::MAX; cloud.len()];
@@ -246,7 +327,16 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
             let index = KnnIndex::build(&xyz);
             laps.lap("index");
             let k = config.k;
-            let kg = config.geom_k;
+            if config.geom_k_auto {
+                let radius = config.feature_radius.unwrap_or_else(|| {
+                    let [lo, hi] = cloud.bounds.unwrap_or_default();
+                    let d: f64 = (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum();
+                    d.sqrt() * FEATURE_RADIUS_OF_DIAGONAL
+                });
+                scale = Some(choose_geom_k(&xyz, &index, radius));
+                laps.lap("scale");
+            }
+            let kg = scale.map_or(config.geom_k, |s| s.geom_k);
             let kmax = k.max(kg);
             let mut knn = vec![u32::MAX; n * k];
             let mut normals = vec![[0.0f32; 3]; n];
@@ -324,6 +414,12 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
             (GraphMode::Mesh, false) => "mesh winding",
             _ => "unoriented",
         },
+        geom_k: if mode == GraphMode::Mesh {
+            0
+        } else {
+            scale.map_or(config.geom_k, |s| s.geom_k)
+        },
+        scale,
         timings: laps.timings,
     };
     Features {

@@ -96,6 +96,30 @@ fn parameters_are_checked() {
         &[&"features", &input, &"-o", &out, &"--graph", &"mesh"],
         &["--graph", "faces"],
     );
+    fails_with(
+        &[
+            &"features",
+            &input,
+            &"-o",
+            &out,
+            &"--feature-radius",
+            &"0.5",
+        ],
+        &["--feature-radius", "--geom-k auto"],
+    );
+    fails_with(
+        &[
+            &"features",
+            &input,
+            &"-o",
+            &out,
+            &"--geom-k",
+            &"auto",
+            &"--feature-radius",
+            &"-1",
+        ],
+        &["--feature-radius", "-1"],
+    );
     let from_ply = dir.join("o.las");
     fails_with(&[&"features", &input, &"-o", &from_ply], &["las", "ply"]);
 }

@@ -9,6 +9,7 @@ fn config(k: usize, geom_k: usize) -> FeaturesConfig {
         k,
         geom_k,
         graph: GraphMode::Knn,
+        ..Default::default()
     }
 }
 
@@ -137,4 +138,40 @@ fn noisy_sphere_is_reported_at_both_neighbourhoods() {
         (m40 - 1.0).abs() < (m20 - 1.0).abs(),
         "k_geom 20: {m20}, 40: {m40}"
     );
+}
+
+#[test]
+fn data_driven_geom_k_measures_noise_and_spacing() {
+    // The plane [-1, 1]²: area 4, so h̄² ≈ 4 / N; noise σ along z.
+    let auto = |n: usize, noise: f64| {
+        let cloud = to_cloud(&sample(Shape::Plane, n, noise, Order::Shuffled, 5), false);
+        let config = FeaturesConfig {
+            geom_k_auto: true,
+            feature_radius: Some(1.0),
+            graph: GraphMode::Knn,
+            ..Default::default()
+        };
+        let f = features(&cloud, &config, &NoProgress);
+        let s = f.report.scale.expect("a scale report");
+        assert_eq!(f.report.geom_k, s.geom_k);
+        s
+    };
+    let a = auto(40_000, 0.002);
+    // The plane fit's rms residual is σ·√(18/21) on average; its median a little less.
+    assert!((0.7..1.1).contains(&(a.noise / 0.002)), "σ̂ {}", a.noise);
+    assert!(
+        (0.7..1.4).contains(&(a.area_per_point / (4.0 / 40_000.0))),
+        "h̄² {}",
+        a.area_per_point
+    );
+    // Four times the density: about four times the neighbours; the clamp holds at both ends.
+    let b = auto(160_000, 0.002);
+    assert!(
+        (3.0..5.0).contains(&(b.rule / a.rule)),
+        "{} then {}",
+        a.rule,
+        b.rule
+    );
+    assert!((20..=160).contains(&a.geom_k) && (20..=160).contains(&b.geom_k));
+    assert_eq!(auto(40_000, 0.0).geom_k, 20);
 }

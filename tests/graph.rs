@@ -74,6 +74,7 @@ fn knn_graph_is_symmetric_union() {
             k: 15,
             geom_k: 30,
             graph: GraphMode::Knn,
+            ..Default::default()
         },
         &NoProgress,
     );

@@ -93,10 +93,17 @@ pub struct FeaturesArgs {
     /// more of the surface into each point's neighbourhood and slows everything linearly.
     #[arg(long, default_value_t = 20, value_name = "K")]
     pub k: usize,
-    /// Neighbours used to estimate normals, curvature and convexity (k_geom ≥ 3). Larger values
-    /// smooth noise away but blur thin parts and sharp edges; separate from --k.
-    #[arg(long, default_value_t = 40, value_name = "K")]
-    pub geom_k: usize,
+    /// Neighbours used to estimate normals, curvature and convexity (k_geom ≥ 3), or `auto` to
+    /// choose them from the data: enough that the curvature of a part of --feature-radius stands
+    /// above the measured noise at the measured point spacing (ALGORITHM.md §13; 20–160, written
+    /// to the report). Larger values smooth noise away but blur thin parts and sharp edges;
+    /// separate from --k.
+    #[arg(long, default_value = "40", value_name = "K|auto", value_parser = parse_geom_k)]
+    pub geom_k: GeomK,
+    /// With --geom-k auto: the radius of the smallest rounded part that must stand out, in the
+    /// input's units (default: a sixth of the bounding box's diagonal).
+    #[arg(long, value_name = "R", allow_negative_numbers = true)]
+    pub feature_radius: Option<f64>,
     /// Which fine graph to build.
     #[arg(long, value_enum, default_value_t = GraphArg::Auto)]
     pub graph: GraphArg,
@@ -110,6 +117,24 @@ pub struct FeaturesArgs {
     /// Also draw the result to this PNG (iso view, coloured as `hagg render` would by default).
     #[arg(long, value_name = "FILE")]
     pub png: Option<PathBuf>,
+}
+
+/// `--geom-k`: a neighbour count or `auto`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GeomK {
+    /// This many neighbours.
+    Fixed(usize),
+    /// Chosen from the data.
+    Auto,
+}
+
+fn parse_geom_k(s: &str) -> Result<GeomK, String> {
+    if s.eq_ignore_ascii_case("auto") {
+        return Ok(GeomK::Auto);
+    }
+    s.parse::<usize>()
+        .map(GeomK::Fixed)
+        .map_err(|_| format!("'{s}' is neither a neighbour count nor 'auto'"))
 }
 
 /// A view for `hagg render`.

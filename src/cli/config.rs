@@ -1,7 +1,8 @@
 //! Validation of the command line into library configs: the only place that refuses parameters.
 
 use super::args::{
-    DetectArg, FeaturesArgs, GraphArg, RelaxArg, RenderArgs, RescaleArg, SegmentArgs, ViewArg,
+    DetectArg, FeaturesArgs, GeomK, GraphArg, RelaxArg, RenderArgs, RescaleArg, SegmentArgs,
+    ViewArg,
 };
 use crate::error::{Error, Result};
 use crate::io;
@@ -37,14 +38,27 @@ pub fn features(args: &FeaturesArgs) -> Result<FeaturesConfig> {
             ),
         });
     }
-    if args.geom_k < 3 {
-        return Err(Error::Parameter {
-            name: "--geom-k",
-            reason: format!(
-                "{} is too small: a normal needs at least 3 neighbours",
-                args.geom_k
-            ),
-        });
+    if let GeomK::Fixed(g) = args.geom_k {
+        if g < 3 {
+            return Err(Error::Parameter {
+                name: "--geom-k",
+                reason: format!("{g} is too small: a normal needs at least 3 neighbours"),
+            });
+        }
+    }
+    if let Some(r) = args.feature_radius {
+        if !(r > 0.0 && r.is_finite()) {
+            return Err(Error::Parameter {
+                name: "--feature-radius",
+                reason: format!("{r} must be a finite length > 0"),
+            });
+        }
+        if args.geom_k != GeomK::Auto {
+            return Err(Error::Parameter {
+                name: "--feature-radius",
+                reason: "only applies with --geom-k auto".into(),
+            });
+        }
     }
     refuse_input_as_output(&args.input, &args.output)?;
     if let Some(p) = &args.png {
@@ -65,7 +79,12 @@ pub fn features(args: &FeaturesArgs) -> Result<FeaturesConfig> {
     }
     Ok(FeaturesConfig {
         k: args.k,
-        geom_k: args.geom_k,
+        geom_k: match args.geom_k {
+            GeomK::Fixed(g) => g,
+            GeomK::Auto => FeaturesConfig::default().geom_k,
+        },
+        geom_k_auto: args.geom_k == GeomK::Auto,
+        feature_radius: args.feature_radius,
         graph: match args.graph {
             GraphArg::Auto => GraphMode::Auto,
             GraphArg::Knn => GraphMode::Knn,

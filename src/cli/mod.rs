@@ -161,7 +161,7 @@ fn features(a: &FeaturesArgs, quiet: bool) -> Result<()> {
         "hagg {} features k={} geom_k={} graph={}",
         env!("CARGO_PKG_VERSION"),
         config.k,
-        config.geom_k,
+        result.report.geom_k,
         result.report.graph.kind
     );
     let summary = write_outputs(
@@ -356,7 +356,7 @@ fn segment(a: &SegmentArgs, quiet: bool) -> Result<()> {
             "hagg {} segment k={} geom_k={} graph={} alpha={} eta={} lambda={} rho={} varsigma={} theta={} s1={} s2={} delta1={} detect={:?} max_energy={} max_contrast={}",
             env!("CARGO_PKG_VERSION"),
             config.features.k,
-            config.features.geom_k,
+            seg.features.report.geom_k,
             seg.features.report.graph.kind,
             h.alpha, h.eta, h.lambda, h.rho, h.varsigma, h.theta, h.s1, h.s2, h.delta1,
             h.detect, h.max_energy, h.max_contrast

@@ -89,8 +89,30 @@ impl KnnIndex {
     /// dropped instead. Rows hold fewer than `k` entries when `N - 1 < k`.
     ///
     /// Complexity: O(N k log N), parallel within each block; deterministic.
-    pub fn knn_blocks(&self, points: &[Vec3], k: usize, mut consume: impl FnMut(&KnnBlock)) {
-        let n = points.len();
+    pub fn knn_blocks(&self, points: &[Vec3], k: usize, consume: impl FnMut(&KnnBlock)) {
+        self.knn_rows(points, None, k, consume)
+    }
+
+    /// [`KnnIndex::knn_blocks`] for the points `queries` (indices into `points`, best in Morton
+    /// order) only: row r of a block starting at `start` is `queries[start + r]`'s neighbours.
+    pub fn knn_blocks_of(
+        &self,
+        points: &[Vec3],
+        queries: &[u32],
+        k: usize,
+        consume: impl FnMut(&KnnBlock),
+    ) {
+        self.knn_rows(points, Some(queries), k, consume)
+    }
+
+    fn knn_rows(
+        &self,
+        points: &[Vec3],
+        queries: Option<&[u32]>,
+        k: usize,
+        mut consume: impl FnMut(&KnnBlock),
+    ) {
+        let n = queries.map_or(points.len(), |q| q.len());
         let mut block = KnnBlock {
             k,
             ..Default::default()
@@ -127,6 +149,7 @@ impl KnnIndex {
                         let mut predicted: Option<f32> = None;
                         for (r, count) in count.iter_mut().enumerate() {
                             let i = start + c * RUN + r;
+                            let i = queries.map_or(i, |q| q[i] as usize);
                             let p = points[i];
                             found.clear();
                             // A radius search is several times cheaper in kiddo than a k-NN
