@@ -118,6 +118,46 @@ pub fn estimate(xyz: &[Vec3], i: usize, nbrs: &[u32], orient: Option<Vec3>) -> P
     }
 }
 
+/// The rms distance of point `i` and its neighbours `nbrs` to their best-fit plane, √(λ₀/(k+1))
+/// (λ₀ the smallest eigenvalue of their scatter matrix): on a smooth surface sampled densely it
+/// measures the noise along the normal (ALGORITHM.md §13 σ̂). `None` for fewer than 2 neighbours.
+pub fn plane_residual(xyz: &[Vec3], i: usize, nbrs: &[u32]) -> Option<f64> {
+    if nbrs.len() < 2 {
+        return None;
+    }
+    let pi = xyz[i];
+    let mut s = [0.0f64; 3];
+    let mut ss = [0.0f64; 6];
+    for &j in nbrs {
+        let p = xyz[j as usize];
+        let q = [
+            (p[0] - pi[0]) as f64,
+            (p[1] - pi[1]) as f64,
+            (p[2] - pi[2]) as f64,
+        ];
+        for a in 0..3 {
+            s[a] += q[a];
+        }
+        ss[0] += q[0] * q[0];
+        ss[1] += q[0] * q[1];
+        ss[2] += q[0] * q[2];
+        ss[3] += q[1] * q[1];
+        ss[4] += q[1] * q[2];
+        ss[5] += q[2] * q[2];
+    }
+    let m = (nbrs.len() + 1) as f64;
+    let mean = [s[0] / m, s[1] / m, s[2] / m];
+    let cov = [
+        ss[0] - m * mean[0] * mean[0],
+        ss[1] - m * mean[0] * mean[1],
+        ss[2] - m * mean[0] * mean[2],
+        ss[3] - m * mean[1] * mean[1],
+        ss[4] - m * mean[1] * mean[2],
+        ss[5] - m * mean[2] * mean[2],
+    ];
+    Some((eigenvalues(&cov)[0].max(0.0) / m).sqrt())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -163,44 +203,4 @@ mod tests {
             "all duplicates"
         );
     }
-}
-
-/// The rms distance of point `i` and its neighbours `nbrs` to their best-fit plane, √(λ₀/(k+1))
-/// (λ₀ the smallest eigenvalue of their scatter matrix): on a smooth surface sampled densely it
-/// measures the noise along the normal (ALGORITHM.md §13 σ̂). `None` for fewer than 2 neighbours.
-pub fn plane_residual(xyz: &[Vec3], i: usize, nbrs: &[u32]) -> Option<f64> {
-    if nbrs.len() < 2 {
-        return None;
-    }
-    let pi = xyz[i];
-    let mut s = [0.0f64; 3];
-    let mut ss = [0.0f64; 6];
-    for &j in nbrs {
-        let p = xyz[j as usize];
-        let q = [
-            (p[0] - pi[0]) as f64,
-            (p[1] - pi[1]) as f64,
-            (p[2] - pi[2]) as f64,
-        ];
-        for a in 0..3 {
-            s[a] += q[a];
-        }
-        ss[0] += q[0] * q[0];
-        ss[1] += q[0] * q[1];
-        ss[2] += q[0] * q[2];
-        ss[3] += q[1] * q[1];
-        ss[4] += q[1] * q[2];
-        ss[5] += q[2] * q[2];
-    }
-    let m = (nbrs.len() + 1) as f64;
-    let mean = [s[0] / m, s[1] / m, s[2] / m];
-    let cov = [
-        ss[0] - m * mean[0] * mean[0],
-        ss[1] - m * mean[0] * mean[1],
-        ss[2] - m * mean[0] * mean[2],
-        ss[3] - m * mean[1] * mean[1],
-        ss[4] - m * mean[1] * mean[2],
-        ss[5] - m * mean[2] * mean[2],
-    ];
-    Some((eigenvalues(&cov)[0].max(0.0) / m).sqrt())
 }
