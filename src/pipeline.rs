@@ -597,7 +597,10 @@ pub fn segment(
     // Level 0 is the fine graph itself: `Segmentation::features.graph` is left empty.
     let graph = std::mem::take(&mut features.graph);
     let xyz = std::mem::take(&mut features.xyz);
-    let fine = fine_level(graph, weights, &features.geometry, xyz);
+    let mut fine = fine_level(graph, weights, &features.geometry, xyz);
+    if config.pyramid.rescale.needs_planar() {
+        fine.fine_normals = features.geometry.normals.clone();
+    }
     laps.lap("similarity");
     let mut pyramid = Pyramid::build_from(fine, &config.pyramid);
     laps.lap("pyramid");

@@ -312,6 +312,7 @@ fn bad_hierarchy_parameters_are_refused() {
         (vec!["--eta", "1.5"], "--eta"),
         (vec!["--delta1", "0.7"], "--delta1"),
         (vec!["--theta", "0"], "--theta"),
+        (vec!["--planar", "--rescale", "none"], "--planar"),
     ] {
         let mut all: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"segment", &input, &"-o", &out];
         for a in &args {
@@ -350,4 +351,72 @@ fn eight_part_scene_partition() {
             .fold(0.0, f64::max);
         assert!(best >= 0.9, "part {part}: best refined IoU {best}");
     }
+}
+
+/// A face counts as found at this IoU with one aggregate.
+const FACE_IOU: f64 = 0.8;
+
+/// The faces of a box (6 planes, told apart by their normals) as aggregates of some level:
+/// how many have an aggregate at IoU ≥ FACE_IOU at the best level (measured: 5 with --planar,
+/// 4 without; at 0.9 both 4).
+fn box_faces_found(planar: bool) -> usize {
+    let parts = [synthetic::Primitive::Box {
+        lo: [0.0, 0.0, 0.0],
+        hi: [2.0, 1.5, 1.0],
+    }];
+    let scene = synthetic::scene(&parts, 60_000, 0.002, 4);
+    let face: Vec<i32> = scene
+        .sample
+        .normals
+        .iter()
+        .map(|n| {
+            let a = (0..3)
+                .max_by(|&a, &b| n[a].abs().total_cmp(&n[b].abs()))
+                .unwrap();
+            (2 * a + usize::from(n[a] > 0.0)) as i32
+        })
+        .collect();
+    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let mut config = SegmentConfig::default();
+    if planar {
+        config.pyramid.rescale = Rescale::Normalized(Rescale::planar_factors(1.0, 1.0));
+    }
+    config.output_levels = (1..30).collect();
+    let seg = segment(&cloud, &config, &NoProgress);
+    let order = &seg.features.order;
+    seg.level_labels
+        .iter()
+        .map(|(_, labels)| {
+            (0..6)
+                .filter(|&f| {
+                    let mut best = 0.0f64;
+                    let mut per: std::collections::HashMap<i32, (usize, usize)> =
+                        std::collections::HashMap::new();
+                    for (s, &l) in labels.iter().enumerate() {
+                        let e = per.entry(l).or_default();
+                        e.0 += 1;
+                        if face[order[s] as usize] == f {
+                            e.1 += 1;
+                        }
+                    }
+                    let face_n = face.iter().filter(|&&x| x == f).count();
+                    for (size, inter) in per.values() {
+                        best = best.max(*inter as f64 / (size + face_n - inter) as f64);
+                    }
+                    best >= FACE_IOU
+                })
+                .count()
+        })
+        .max()
+        .unwrap_or(0)
+}
+
+#[test]
+fn planar_statistics_split_a_box_into_its_faces() {
+    let (plain, planar) = (box_faces_found(false), box_faces_found(true));
+    assert!(planar >= 5, "--planar: {planar} of 6 faces at IoU ≥ 0.8");
+    assert!(
+        planar > plain,
+        "--planar {planar} faces, curvature only {plain}"
+    );
 }

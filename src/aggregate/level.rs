@@ -222,6 +222,48 @@ pub struct Level {
     /// Area-weighted centroid (relative coordinates), for the seed order's tie-break (f32: it
     /// only feeds 21-bit Morton keys).
     pub centroid: Vec<[f32; 3]>,
+    /// Level 0 with `--planar` only: the points' normals (T⁰ = n nᵀ, §3.4); empty otherwise.
+    pub fine_normals: Vec<[f32; 3]>,
+    /// Coarse levels with `--planar` only: the §3.4 moments.
+    pub planar: Option<Planar>,
+}
+
+/// The planar moments of §3.4 per node, π-averaged like G and Q, and what the factors read.
+#[derive(Debug, Clone, Default)]
+pub struct Planar {
+    /// T_k = Σ π n nᵀ, `[a00, a01, a02, a11, a12, a22]`.
+    pub t: Vec<[f64; 6]>,
+    /// X1_k: the area-weighted centroid in f64.
+    pub x1: Vec<[f64; 3]>,
+    /// X2_k: the area-weighted second moment of position.
+    pub x2: Vec<[f64; 6]>,
+    /// n̄_k: the principal eigenvector of T_k (zero when undefined).
+    pub normal: Vec<[f64; 3]>,
+    /// r(C_k) = λ_min(C_k) / tr(C_k), C_k = X2_k − X1_k X1_kᵀ: the aggregate's surface variation.
+    pub variation: Vec<f64>,
+}
+
+/// r(C) = λ_min(C) / tr(C) of a covariance (0 when the trace is 0).
+pub fn surface_variation(c: &[f64; 6]) -> f64 {
+    let ev = crate::geometry::eigen::eigenvalues(c);
+    let tr = c[0] + c[3] + c[5];
+    if tr > 0.0 {
+        ev[0].max(0.0) / tr
+    } else {
+        0.0
+    }
+}
+
+/// C = X2 − X1 X1ᵀ.
+pub fn covariance(x1: &[f64; 3], x2: &[f64; 6]) -> [f64; 6] {
+    [
+        x2[0] - x1[0] * x1[0],
+        x2[1] - x1[0] * x1[1],
+        x2[2] - x1[0] * x1[2],
+        x2[3] - x1[1] * x1[1],
+        x2[4] - x1[1] * x1[2],
+        x2[5] - x1[2] * x1[2],
+    ]
 }
 
 impl Level {

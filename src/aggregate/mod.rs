@@ -111,6 +111,8 @@ pub fn fine_level(
         m1: f,
         area,
         centroid: xyz,
+        fine_normals: Vec::new(),
+        planar: None,
     }
 }
 
@@ -158,6 +160,7 @@ impl Pyramid {
             let p = coarsen::interpolation(cur, &coarse_of, &config.coarsen);
             let pt = p.transpose(coarse);
             let (area, m1, m2, centroid) = stats::coarse_moments(cur, &pt);
+            let planar = stats::coarse_planar(cur, &pt);
             let g = galerkin::galerkin(cur, &p, pt, coarse);
             let mut next = Level {
                 coupling: Couplings::F64(g.coupling),
@@ -169,6 +172,8 @@ impl Pyramid {
                 m1,
                 m2,
                 centroid,
+                fine_normals: Vec::new(),
+                planar,
             };
             let s = levels.len();
             config.rescale.apply(&mut next, s);

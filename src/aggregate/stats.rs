@@ -6,7 +6,7 @@
 //! factors, divided by 2 per factor in the normalised form (the spec's ÷4 for fG·fQ), so that
 //! aggregates with identical statistics keep their coupling.
 
-use super::level::{Level, SparseRows};
+use super::level::{Level, Planar, SparseRows};
 use rayon::prelude::*;
 
 /// A statistic that rescales coarse couplings.
@@ -24,6 +24,22 @@ pub enum Factor {
     CurvatureVariance {
         /// ς.
         varsigma: f64,
+        /// First level it applies at.
+        from_level: usize,
+    },
+    /// fN = 1 + exp(−ν θ_kl), θ_kl the angle between the aggregates' mean normals (§3.4,
+    /// `--planar`; needs the planar moments).
+    NormalAngle {
+        /// ν.
+        nu: f64,
+        /// First level it applies at.
+        from_level: usize,
+    },
+    /// fR = 1 + exp(−ν_R e_kl), e_kl how much less planar the union of the two aggregates is than
+    /// they are (§3.4, `--planar`): keeps fN neutral on smooth curved surfaces.
+    PlaneFit {
+        /// ν_R.
+        nu_r: f64,
         /// First level it applies at.
         from_level: usize,
     },
@@ -51,8 +67,119 @@ impl Factor {
                     1.0 + (-varsigma * (level.variance(k) - level.variance(l)).abs()).exp()
                 }
             }
+            Factor::NormalAngle { nu, from_level } => match &level.planar {
+                Some(pl) if s >= from_level => {
+                    let (a, b) = (pl.normal[k], pl.normal[l]);
+                    let c = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]).abs().min(1.0);
+                    1.0 + (-nu * c.acos()).exp()
+                }
+                _ => 2.0,
+            },
+            Factor::PlaneFit { nu_r, from_level } => match &level.planar {
+                Some(pl) if s >= from_level => {
+                    let (ak, al) = (level.area[k], level.area[l]);
+                    if ak + al <= 0.0 {
+                        return 2.0;
+                    }
+                    let w = ak / (ak + al);
+                    let mu: [f64; 3] =
+                        std::array::from_fn(|a| w * pl.x1[k][a] + (1.0 - w) * pl.x1[l][a]);
+                    let x2: [f64; 6] =
+                        std::array::from_fn(|a| w * pl.x2[k][a] + (1.0 - w) * pl.x2[l][a]);
+                    let union =
+                        super::level::surface_variation(&super::level::covariance(&mu, &x2));
+                    let e = (union - (w * pl.variation[k] + (1.0 - w) * pl.variation[l])).max(0.0);
+                    1.0 + (-nu_r * e).exp()
+                }
+                _ => 2.0,
+            },
         }
     }
+}
+
+/// The §3.4 planar moments of the coarse level from `fine` (which carries either level 0's
+/// normals or its own planar moments); `None` when it carries neither.
+pub fn coarse_planar(fine: &Level, pt: &SparseRows) -> Option<Planar> {
+    let level0 = !fine.fine_normals.is_empty();
+    if !level0 && fine.planar.is_none() {
+        return None;
+    }
+    type Moments = ([f64; 6], [f64; 3], [f64; 6]);
+    let of = |i: usize| -> Moments {
+        if level0 {
+            let n = fine.fine_normals[i].map(|v| v as f64);
+            let t = if n[0].is_finite() {
+                [
+                    n[0] * n[0],
+                    n[0] * n[1],
+                    n[0] * n[2],
+                    n[1] * n[1],
+                    n[1] * n[2],
+                    n[2] * n[2],
+                ]
+            } else {
+                [0.0; 6]
+            };
+            let x = fine.centroid[i].map(|v| v as f64);
+            (
+                t,
+                x,
+                [
+                    x[0] * x[0],
+                    x[0] * x[1],
+                    x[0] * x[2],
+                    x[1] * x[1],
+                    x[1] * x[2],
+                    x[2] * x[2],
+                ],
+            )
+        } else {
+            let pl = fine
+                .planar
+                .as_ref()
+                .unwrap_or_else(|| unreachable!("checked above"));
+            (pl.t[i], pl.x1[i], pl.x2[i])
+        }
+    };
+    let per: Vec<(Moments, [f64; 3], f64)> = (0..pt.rows())
+        .into_par_iter()
+        .with_min_len(1 << 10)
+        .map(|k| {
+            let (children, p) = pt.row(k);
+            let (mut t, mut x1, mut x2, mut area) = ([0.0f64; 6], [0.0f64; 3], [0.0f64; 6], 0.0);
+            for (&i, &p_ik) in children.iter().zip(p) {
+                let i = i as usize;
+                let w = p_ik * fine.area[i];
+                let (ti, x1i, x2i) = of(i);
+                area += w;
+                for a in 0..6 {
+                    t[a] += w * ti[a];
+                    x2[a] += w * x2i[a];
+                }
+                for a in 0..3 {
+                    x1[a] += w * x1i[a];
+                }
+            }
+            let inv = if area > 0.0 { 1.0 / area } else { 0.0 };
+            t.iter_mut()
+                .chain(x2.iter_mut())
+                .chain(x1.iter_mut())
+                .for_each(|v| *v *= inv);
+            let ev = crate::geometry::eigen::eigenvalues(&t);
+            let normal = crate::geometry::eigen::eigenvector(&t, ev[2]).unwrap_or([0.0; 3]);
+            let r = super::level::surface_variation(&super::level::covariance(&x1, &x2));
+            ((t, x1, x2), normal, r)
+        })
+        .collect();
+    let mut out = Planar::default();
+    for ((t, x1, x2), normal, r) in per {
+        out.t.push(t);
+        out.x1.push(x1);
+        out.x2.push(x2);
+        out.normal.push(normal);
+        out.variation.push(r);
+    }
+    Some(out)
 }
 
 /// How couplings are rescaled at each coarse level.
@@ -77,6 +204,34 @@ impl Rescale {
                 from_level: 2,
             },
         ])
+    }
+
+    /// The default factors plus §3.4's fN (ν = 5) and fR (ν_R = 30), both from level 2: φ =
+    /// fG·fQ·fN·fR/16 (`--planar`).
+    pub fn planar_factors(rho: f64, varsigma: f64) -> Vec<Factor> {
+        let mut f = match Rescale::default_factors(rho, varsigma) {
+            Rescale::Normalized(f) => f,
+            _ => unreachable!("the default is normalised"),
+        };
+        f.push(Factor::NormalAngle {
+            nu: 5.0,
+            from_level: 2,
+        });
+        f.push(Factor::PlaneFit {
+            nu_r: 30.0,
+            from_level: 2,
+        });
+        f
+    }
+
+    /// Whether a factor reads the §3.4 planar moments (the pyramid must carry them).
+    pub fn needs_planar(&self) -> bool {
+        match self {
+            Rescale::None => false,
+            Rescale::Paper(f) | Rescale::Normalized(f) => f
+                .iter()
+                .any(|f| matches!(f, Factor::NormalAngle { .. } | Factor::PlaneFit { .. })),
+        }
     }
 
     /// Multiplies every off-diagonal coupling of `level` (at level index `s`) by φ.
@@ -167,6 +322,94 @@ pub fn coarse_moments(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Two aggregates of unit area whose moments are those of unit squares (side 1) centred at
+    /// `a` and `b` with normals `na`, `nb`.
+    fn patches(a: [f64; 3], na: [f64; 3], b: [f64; 3], nb: [f64; 3]) -> Level {
+        let square = |c: [f64; 3], n: [f64; 3]| {
+            // In-plane variance 1/12 along the two axes orthogonal to n (axis-aligned n).
+            let axis = (0..3)
+                .max_by(|&i, &j| n[i].abs().total_cmp(&n[j].abs()))
+                .unwrap();
+            let var: [f64; 3] = std::array::from_fn(|i| if i == axis { 0.0 } else { 1.0 / 12.0 });
+            let x2 = [
+                var[0] + c[0] * c[0],
+                c[0] * c[1],
+                c[0] * c[2],
+                var[1] + c[1] * c[1],
+                c[1] * c[2],
+                var[2] + c[2] * c[2],
+            ];
+            let t = [
+                n[0] * n[0],
+                n[0] * n[1],
+                n[0] * n[2],
+                n[1] * n[1],
+                n[1] * n[2],
+                n[2] * n[2],
+            ];
+            (t, c, x2)
+        };
+        let (ta, xa, x2a) = square(a, na);
+        let (tb, xb, x2b) = square(b, nb);
+        let mut pl = Planar {
+            t: vec![ta, tb],
+            x1: vec![xa, xb],
+            x2: vec![x2a, x2b],
+            ..Default::default()
+        };
+        pl.normal = vec![na, nb];
+        pl.variation = (0..2)
+            .map(|k| {
+                super::super::level::surface_variation(&super::super::level::covariance(
+                    &pl.x1[k], &pl.x2[k],
+                ))
+            })
+            .collect();
+        Level {
+            area: vec![1.0, 1.0],
+            m1: vec![0.0, 0.0],
+            planar: Some(pl),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn planar_factors_are_neutral_on_a_plane_and_cut_a_crease() {
+        let fn_ = Factor::NormalAngle {
+            nu: 5.0,
+            from_level: 2,
+        };
+        let fr = Factor::PlaneFit {
+            nu_r: 30.0,
+            from_level: 2,
+        };
+        // Two coplanar squares side by side: both factors neutral (2).
+        let flat = patches(
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+        );
+        assert!((fn_.value(&flat, 2, 0, 1) - 2.0).abs() < 1e-12);
+        assert!((fr.value(&flat, 2, 0, 1) - 2.0).abs() < 1e-9);
+        // A floor and a wall meeting at a right angle: both factors near 1 (weak coupling).
+        let crease = patches(
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.5, 0.0, 0.5],
+            [1.0, 0.0, 0.0],
+        );
+        assert!(fn_.value(&crease, 2, 0, 1) < 1.0 + 1e-3);
+        assert!(
+            fr.value(&crease, 2, 0, 1) < 1.5,
+            "{}",
+            fr.value(&crease, 2, 0, 1)
+        );
+        // Below their level they count as neutral.
+        assert_eq!(fn_.value(&crease, 1, 0, 1), 2.0);
+        assert_eq!(fr.value(&crease, 1, 0, 1), 2.0);
+    }
 
     #[test]
     fn factors_are_neutral_for_equal_statistics_and_before_their_level() {

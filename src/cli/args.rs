@@ -286,6 +286,11 @@ pub struct HierarchyArgs {
     /// literal φ ∈ (1, 4]) or none.
     #[arg(long, value_enum, default_value_t = RescaleArg::Normalized)]
     pub rescale: RescaleArg,
+    /// For piecewise-planar scenes (buildings, rooms, CAD): also compare neighbouring aggregates'
+    /// mean normals and how planar their union is (ALGORITHM.md §3.4), from level 2, so facets
+    /// split along their edges. Curvature alone does not split planes.
+    #[arg(long)]
+    pub planar: bool,
     /// Boundary relaxation: paper (snap by the neighbours' average) or swa (assign it).
     #[arg(long, value_enum, default_value_t = RelaxArg::Paper)]
     pub relax: RelaxArg,

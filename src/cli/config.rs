@@ -210,10 +210,20 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
     check("--max-contrast", h.max_contrast > 0.0, || {
         format!("{} must be > 0", h.max_contrast)
     })?;
-    let factors = match Rescale::default_factors(h.rho, h.varsigma) {
-        Rescale::Normalized(f) => f,
-        _ => unreachable!("default_factors is normalised"),
+    let factors = if h.planar {
+        Rescale::planar_factors(h.rho, h.varsigma)
+    } else {
+        match Rescale::default_factors(h.rho, h.varsigma) {
+            Rescale::Normalized(f) => f,
+            _ => unreachable!("default_factors is normalised"),
+        }
     };
+    if h.planar && h.rescale == RescaleArg::None {
+        return Err(Error::Parameter {
+            name: "--planar",
+            reason: "its statistics act through the rescale; --rescale none turns them off".into(),
+        });
+    }
     Ok(crate::pipeline::SegmentConfig {
         features,
         similarity: crate::similarity::SimilarityParams {
