@@ -107,32 +107,11 @@ pub fn coarse_planar(fine: &Level, pt: &SparseRows) -> Option<Planar> {
     type Moments = ([f64; 6], [f64; 3], [f64; 6]);
     let of = |i: usize| -> Moments {
         if level0 {
+            use crate::geometry::eigen::outer;
             let n = fine.fine_normals[i].map(|v| v as f64);
-            let t = if n[0].is_finite() {
-                [
-                    n[0] * n[0],
-                    n[0] * n[1],
-                    n[0] * n[2],
-                    n[1] * n[1],
-                    n[1] * n[2],
-                    n[2] * n[2],
-                ]
-            } else {
-                [0.0; 6]
-            };
+            let t = if n[0].is_finite() { outer(n) } else { [0.0; 6] };
             let x = fine.centroid[i].map(|v| v as f64);
-            (
-                t,
-                x,
-                [
-                    x[0] * x[0],
-                    x[0] * x[1],
-                    x[0] * x[2],
-                    x[1] * x[1],
-                    x[1] * x[2],
-                    x[2] * x[2],
-                ],
-            )
+            (t, x, outer(x))
         } else {
             let pl = fine
                 .planar
@@ -340,15 +319,7 @@ mod tests {
                 c[1] * c[2],
                 var[2] + c[2] * c[2],
             ];
-            let t = [
-                n[0] * n[0],
-                n[0] * n[1],
-                n[0] * n[2],
-                n[1] * n[1],
-                n[1] * n[2],
-                n[2] * n[2],
-            ];
-            (t, c, x2)
+            (crate::geometry::eigen::outer(n), c, x2)
         };
         let (ta, xa, x2a) = square(a, na);
         let (tb, xb, x2b) = square(b, nb);

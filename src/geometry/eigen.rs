@@ -7,6 +7,18 @@
 /// A symmetric 3×3 matrix as `[a00, a01, a02, a11, a12, a22]`.
 pub type Sym3 = [f64; 6];
 
+/// The outer product v vᵀ.
+pub fn outer(v: [f64; 3]) -> Sym3 {
+    [
+        v[0] * v[0],
+        v[0] * v[1],
+        v[0] * v[2],
+        v[1] * v[1],
+        v[1] * v[2],
+        v[2] * v[2],
+    ]
+}
+
 /// Eigenvalues in ascending order.
 pub fn eigenvalues(m: &Sym3) -> [f64; 3] {
     let [a00, a01, a02, a11, a12, a22] = *m;

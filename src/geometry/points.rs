@@ -9,7 +9,7 @@
 //!  H     = 2 (δ·n) / ρ̄²                                 ≈ mean curvature, 1/length
 //! ```
 
-use super::eigen::{eigenvalues, eigenvector};
+use super::eigen::{eigenvalues, eigenvector, Sym3};
 use crate::math::Vec3;
 
 /// The geometry of one point.
@@ -53,37 +53,7 @@ pub fn estimate(xyz: &[Vec3], i: usize, nbrs: &[u32], orient: Option<Vec3>) -> P
     if k < 2 {
         return PointGeometry::UNDEFINED;
     }
-    let pi = xyz[i];
-    let mut s = [0.0f64; 3];
-    let mut ss = [0.0f64; 6];
-    for &j in nbrs {
-        let p = xyz[j as usize];
-        let q = [
-            (p[0] - pi[0]) as f64,
-            (p[1] - pi[1]) as f64,
-            (p[2] - pi[2]) as f64,
-        ];
-        s[0] += q[0];
-        s[1] += q[1];
-        s[2] += q[2];
-        ss[0] += q[0] * q[0];
-        ss[1] += q[0] * q[1];
-        ss[2] += q[0] * q[2];
-        ss[3] += q[1] * q[1];
-        ss[4] += q[1] * q[2];
-        ss[5] += q[2] * q[2];
-    }
-    // Self is the origin of q: it adds nothing to the sums but counts in the mean.
-    let m = (k + 1) as f64;
-    let mean = [s[0] / m, s[1] / m, s[2] / m];
-    let cov = [
-        ss[0] - m * mean[0] * mean[0],
-        ss[1] - m * mean[0] * mean[1],
-        ss[2] - m * mean[0] * mean[2],
-        ss[3] - m * mean[1] * mean[1],
-        ss[4] - m * mean[1] * mean[2],
-        ss[5] - m * mean[2] * mean[2],
-    ];
+    let (s, ss, cov) = scatter(xyz, i, nbrs);
     let ev = eigenvalues(&cov);
     let trace = ev[0].max(0.0) + ev[1].max(0.0) + ev[2].max(0.0);
     if !(trace > 0.0) || ev[1] <= 1e-12 * ev[2] {
@@ -118,13 +88,9 @@ pub fn estimate(xyz: &[Vec3], i: usize, nbrs: &[u32], orient: Option<Vec3>) -> P
     }
 }
 
-/// The rms distance of point `i` and its neighbours `nbrs` to their best-fit plane, √(λ₀/(k+1))
-/// (λ₀ the smallest eigenvalue of their scatter matrix): on a smooth surface sampled densely it
-/// measures the noise along the normal (ALGORITHM.md §13 σ̂). `None` for fewer than 2 neighbours.
-pub fn plane_residual(xyz: &[Vec3], i: usize, nbrs: &[u32]) -> Option<f64> {
-    if nbrs.len() < 2 {
-        return None;
-    }
+/// Sums over the neighbours of q = p_j − p_i (`s`), of q qᵀ (`ss`), and the scatter matrix of
+/// point `i` with its neighbours about their mean (self counts in the mean: it is the origin of q).
+fn scatter(xyz: &[Vec3], i: usize, nbrs: &[u32]) -> ([f64; 3], Sym3, Sym3) {
     let pi = xyz[i];
     let mut s = [0.0f64; 3];
     let mut ss = [0.0f64; 6];
@@ -135,9 +101,9 @@ pub fn plane_residual(xyz: &[Vec3], i: usize, nbrs: &[u32]) -> Option<f64> {
             (p[1] - pi[1]) as f64,
             (p[2] - pi[2]) as f64,
         ];
-        for a in 0..3 {
-            s[a] += q[a];
-        }
+        s[0] += q[0];
+        s[1] += q[1];
+        s[2] += q[2];
         ss[0] += q[0] * q[0];
         ss[1] += q[0] * q[1];
         ss[2] += q[0] * q[2];
@@ -155,6 +121,18 @@ pub fn plane_residual(xyz: &[Vec3], i: usize, nbrs: &[u32]) -> Option<f64> {
         ss[4] - m * mean[1] * mean[2],
         ss[5] - m * mean[2] * mean[2],
     ];
+    (s, ss, cov)
+}
+
+/// The rms distance of point `i` and its neighbours `nbrs` to their best-fit plane, √(λ₀/(k+1))
+/// (λ₀ the smallest eigenvalue of their scatter matrix): on a smooth surface sampled densely it
+/// measures the noise along the normal (ALGORITHM.md §13 σ̂). `None` for fewer than 2 neighbours.
+pub fn plane_residual(xyz: &[Vec3], i: usize, nbrs: &[u32]) -> Option<f64> {
+    if nbrs.len() < 2 {
+        return None;
+    }
+    let (_, _, cov) = scatter(xyz, i, nbrs);
+    let m = (nbrs.len() + 1) as f64;
     Some((eigenvalues(&cov)[0].max(0.0) / m).sqrt())
 }
 
