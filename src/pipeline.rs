@@ -573,6 +573,8 @@ pub struct Segmentation {
     pub level_labels: Vec<(usize, Vec<i32>)>,
     /// Each detected feature's refined mask (sorted nodes with u > δ2), aligned with `detected`.
     pub masks: Vec<Vec<u32>>,
+    /// The detection rule as applied (τ_Γ scaled to the fine graph's degree).
+    pub detect: crate::extract::detect::DetectParams,
     /// Seconds per stage of the hierarchy.
     pub timings: Vec<Timing>,
 }
@@ -604,7 +606,15 @@ pub fn segment(
     laps.lap("similarity");
     let mut pyramid = Pyramid::build_from(fine, &config.pyramid);
     laps.lap("pyramid");
-    let candidates = detect::detect(&pyramid, &config.detect);
+    // τ_Γ is calibrated for the 20-NN graph's degree; other graphs (meshes) get it rescaled.
+    let detect_params = detect::DetectParams {
+        rule: config
+            .detect
+            .rule
+            .for_degree(pyramid.levels[0].mean_degree()),
+        ..config.detect
+    };
+    let candidates = detect::detect(&pyramid, &detect_params);
     let interp_t = pyramid.transposes(candidates.iter().map(|c| c.level).max().unwrap_or(0));
     let total: f64 = pyramid.levels[0].area.iter().sum();
     let delta2 = 1.0 - config.refine.delta;
@@ -721,6 +731,7 @@ pub fn segment(
         feature,
         label,
         level_labels,
+        detect: detect_params,
         timings: laps.timings,
     }
 }

@@ -276,7 +276,9 @@ pub struct HierarchyArgs {
     /// energy alone) or contrast (Γᶜ alone).
     #[arg(long, value_enum, default_value_t = DetectArg::Both)]
     pub detect: DetectArg,
-    /// τ_Γ: largest saliency energy Γ (boundary coupling over half the internal weight).
+    /// τ_Γ: largest saliency energy Γ (boundary coupling over half the internal weight), for a
+    /// fine graph of mean degree 22 (the 20-NN graph); scaled by 22 / the graph's mean degree
+    /// otherwise (×3.7 on a triangle mesh). The report's `detection_applied` has the value used.
     #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
     pub max_energy: f64,
     /// τ_c: largest contrast Γᶜ (mean boundary coupling over mean internal coupling).

@@ -333,6 +333,7 @@ struct SegmentJson<'a> {
     #[serde(flatten)]
     features: &'a pipeline::FeaturesReport,
     levels: &'a [crate::aggregate::LevelReport],
+    detection_applied: &'a crate::extract::detect::DetectParams,
     salient_features: &'a [pipeline::FeatureReport],
     segments: usize,
     hierarchy_timings: &'a [pipeline::Timing],
@@ -386,6 +387,7 @@ fn segment(a: &SegmentArgs, quiet: bool) -> Result<()> {
             threads: rayon::current_num_threads(),
             features: &seg.features.report,
             levels: &seg.levels,
+            detection_applied: &seg.detect,
             salient_features: &seg.detected,
             segments,
             hierarchy_timings: &seg.timings,

@@ -20,7 +20,31 @@ pub enum Rule {
     Contrast(f64),
 }
 
+/// The fine graph's mean degree the default τ_Γ was calibrated on: the symmetric 20-NN graph.
+pub const REFERENCE_DEGREE: f64 = 22.0;
+
 impl Rule {
+    /// The rule with τ_Γ scaled by [`REFERENCE_DEGREE`] / `mean_degree` (Γᶜ, a ratio of means,
+    /// needs no scaling). Γ = cut / (½ I) sums couplings, and a graph of lower degree has
+    /// proportionally less internal weight per boundary edge: on the elephant's cotangent mesh
+    /// graph (degree 6) the legs, trunk and ears sit at Γ 0.09–0.2, on the 20-NN graph of the same
+    /// vertices at 0.02–0.07, and the unscaled 0.05 detected nothing on any of the three meshes.
+    pub fn for_degree(self, mean_degree: f64) -> Rule {
+        let scale = if mean_degree > 0.0 {
+            REFERENCE_DEGREE / mean_degree
+        } else {
+            1.0
+        };
+        match self {
+            Rule::Both { gamma, contrast } => Rule::Both {
+                gamma: gamma * scale,
+                contrast,
+            },
+            Rule::Gamma(t) => Rule::Gamma(t * scale),
+            Rule::Contrast(t) => Rule::Contrast(t),
+        }
+    }
+
     /// True when `s` passes.
     pub fn passes(&self, s: &Saliency) -> bool {
         match *self {
@@ -91,4 +115,27 @@ pub fn detect(pyramid: &Pyramid, params: &DetectParams) -> Vec<Candidate> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_energy_threshold_follows_the_graph_degree() {
+        let rule = Rule::Both {
+            gamma: 0.05,
+            contrast: 0.3,
+        };
+        assert_eq!(rule.for_degree(REFERENCE_DEGREE), rule);
+        assert_eq!(
+            rule.for_degree(REFERENCE_DEGREE / 2.0),
+            Rule::Both {
+                gamma: 0.1,
+                contrast: 0.3
+            }
+        );
+        assert_eq!(Rule::Contrast(0.3).for_degree(6.0), Rule::Contrast(0.3));
+        assert_eq!(Rule::Gamma(0.05).for_degree(0.0), Rule::Gamma(0.05));
+    }
 }
