@@ -420,3 +420,53 @@ fn planar_statistics_split_a_box_into_its_faces() {
         "--planar {planar} faces, curvature only {plain}"
     );
 }
+
+#[test]
+fn normal_spread_curvature_measures_a_sphere_at_every_level() {
+    // §3.5: kn = √(D / (l1 + l2)) of an aggregate's own moments is 1/R on a sphere of radius R,
+    // whatever the level (no point curvature involved).
+    let radius = 2.0;
+    let mut s = synthetic::sample(
+        synthetic::Shape::Sphere,
+        40_000,
+        0.0,
+        synthetic::Order::Shuffled,
+        7,
+    );
+    for p in &mut s.xyz {
+        *p = p.map(|v| v * radius);
+    }
+    let cloud = synthetic::to_cloud(&s, false);
+    let mut f = features(&cloud, &FeaturesConfig::default(), &NoProgress);
+    let w = hagg::similarity::edge_weights(&f.graph, &f.geometry, &Default::default());
+    let graph = std::mem::take(&mut f.graph);
+    let mut fine = fine_level(graph, w, &f.geometry, f.xyz.clone());
+    let config = PyramidConfig {
+        rescale: Rescale::Normalized(Rescale::aggregate_shape_factors(1.0, 1.0)),
+        ..Default::default()
+    };
+    assert!(config.rescale.needs_planar());
+    fine.fine_normals = f.geometry.normals.clone();
+    let p = Pyramid::build_from(fine, &config);
+    let mut checked = 0;
+    for s in 2..=p.top() {
+        let level = &p.levels[s];
+        if level.len() < 20 {
+            break;
+        }
+        let pl = level
+            .planar
+            .as_ref()
+            .expect("planar moments on coarse levels");
+        let mut kn = pl.kn.clone();
+        kn.sort_by(f64::total_cmp);
+        let median = kn[kn.len() / 2];
+        assert!(
+            (median * radius - 1.0).abs() < 0.02,
+            "level {s}: median kn {median} against 1/R = {}",
+            1.0 / radius
+        );
+        checked += 1;
+    }
+    assert!(checked >= 4, "{checked} levels checked");
+}

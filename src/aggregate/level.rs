@@ -241,6 +241,11 @@ pub struct Planar {
     pub normal: Vec<[f64; 3]>,
     /// r(C_k) = λ_min(C_k) / tr(C_k), C_k = X2_k − X1_k X1_kᵀ: the aggregate's surface variation.
     pub variation: Vec<f64>,
+    /// kn_k = √(D_k / (l1 + l2)): normal-spread curvature (1/length, §3.5), D_k = 1 − λmax/tr of
+    /// T_k and l1 ≤ l2 the larger eigenvalues of C_k.
+    pub kn: Vec<f64>,
+    /// The area-weighted mean of kn over the level (fK's scale μ_s).
+    pub kn_mean: f64,
 }
 
 /// r(C) = λ_min(C) / tr(C) of a covariance (0 when the trace is 0).

@@ -19,11 +19,30 @@ pub enum Factor {
         rho: f64,
         /// First level it applies at (below, it counts as neutral).
         from_level: usize,
+        /// Last level it applies at (above, neutral); `usize::MAX` for all.
+        until_level: usize,
     },
     /// fQ = 1 + exp(−ς |Q_k − Q_l|): total curvature variance inside the aggregates (paper's ς).
     CurvatureVariance {
         /// ς.
         varsigma: f64,
+        /// First level it applies at.
+        from_level: usize,
+        /// Last level it applies at; `usize::MAX` for all.
+        until_level: usize,
+    },
+    /// fK = 1 + exp(−ρ_K |kn_k − kn_l| / μ_s): the aggregates' normal-spread curvature, measured
+    /// at their own scale from the planar moments (§3.5; μ_s its area-weighted mean on the level).
+    ShapeCurvature {
+        /// ρ_K.
+        rho_k: f64,
+        /// First level it applies at.
+        from_level: usize,
+    },
+    /// fr = 1 + exp(−ν_r |r_k − r_l|): the aggregates' surface variation (§3.5).
+    SurfaceVariation {
+        /// ν_r.
+        nu_r: f64,
         /// First level it applies at.
         from_level: usize,
     },
@@ -50,8 +69,12 @@ impl Factor {
     #[inline]
     pub fn value(&self, level: &Level, s: usize, k: usize, l: usize) -> f64 {
         match *self {
-            Factor::CurvatureMean { rho, from_level } => {
-                if s < from_level {
+            Factor::CurvatureMean {
+                rho,
+                from_level,
+                until_level,
+            } => {
+                if s < from_level || s > until_level {
                     2.0
                 } else {
                     1.0 + (-rho * (level.mean(k) - level.mean(l)).abs()).exp()
@@ -60,13 +83,26 @@ impl Factor {
             Factor::CurvatureVariance {
                 varsigma,
                 from_level,
+                until_level,
             } => {
-                if s < from_level {
+                if s < from_level || s > until_level {
                     2.0
                 } else {
                     1.0 + (-varsigma * (level.variance(k) - level.variance(l)).abs()).exp()
                 }
             }
+            Factor::ShapeCurvature { rho_k, from_level } => match &level.planar {
+                Some(pl) if s >= from_level && pl.kn_mean > 0.0 => {
+                    1.0 + (-rho_k * (pl.kn[k] - pl.kn[l]).abs() / pl.kn_mean).exp()
+                }
+                _ => 2.0,
+            },
+            Factor::SurfaceVariation { nu_r, from_level } => match &level.planar {
+                Some(pl) if s >= from_level => {
+                    1.0 + (-nu_r * (pl.variation[k] - pl.variation[l]).abs()).exp()
+                }
+                _ => 2.0,
+            },
             Factor::NormalAngle { nu, from_level } => match &level.planar {
                 Some(pl) if s >= from_level => {
                     let (a, b) = (pl.normal[k], pl.normal[l]);
@@ -120,7 +156,7 @@ pub fn coarse_planar(fine: &Level, pt: &SparseRows) -> Option<Planar> {
             (pl.t[i], pl.x1[i], pl.x2[i])
         }
     };
-    let per: Vec<(Moments, [f64; 3], f64)> = (0..pt.rows())
+    let per: Vec<(Moments, [f64; 3], f64, f64, f64)> = (0..pt.rows())
         .into_par_iter()
         .with_min_len(1 << 10)
         .map(|k| {
@@ -146,18 +182,42 @@ pub fn coarse_planar(fine: &Level, pt: &SparseRows) -> Option<Planar> {
                 .for_each(|v| *v *= inv);
             let ev = crate::geometry::eigen::eigenvalues(&t);
             let normal = crate::geometry::eigen::eigenvector(&t, ev[2]).unwrap_or([0.0; 3]);
-            let r = super::level::surface_variation(&super::level::covariance(&x1, &x2));
-            ((t, x1, x2), normal, r)
+            let c = super::level::covariance(&x1, &x2);
+            let r = super::level::surface_variation(&c);
+            // kn = sqrt(D / (l1 + l2)), D = 1 − λmax(T)/tr T the normal dispersion (§3.5).
+            let trace_t = t[0] + t[3] + t[5];
+            let d = if trace_t > 0.0 {
+                (1.0 - ev[2] / trace_t).max(0.0)
+            } else {
+                0.0
+            };
+            let l = crate::geometry::eigen::eigenvalues(&c);
+            let spread = l[1].max(0.0) + l[2].max(0.0);
+            let kn = if spread > 0.0 {
+                (d / spread).sqrt()
+            } else {
+                0.0
+            };
+            ((t, x1, x2), normal, r, kn, area)
         })
         .collect();
     let mut out = Planar::default();
-    for ((t, x1, x2), normal, r) in per {
+    let (mut kn_sum, mut area_sum) = (0.0, 0.0);
+    for ((t, x1, x2), normal, r, kn, area) in per {
         out.t.push(t);
         out.x1.push(x1);
         out.x2.push(x2);
         out.normal.push(normal);
         out.variation.push(r);
+        out.kn.push(kn);
+        kn_sum += area * kn;
+        area_sum += area;
     }
+    out.kn_mean = if area_sum > 0.0 {
+        kn_sum / area_sum
+    } else {
+        0.0
+    };
     Some(out)
 }
 
@@ -177,10 +237,15 @@ impl Rescale {
     /// The spec's default: fG from level 1, fQ from level 2, ρ = ς = 1, normalised.
     pub fn default_factors(rho: f64, varsigma: f64) -> Rescale {
         Rescale::Normalized(vec![
-            Factor::CurvatureMean { rho, from_level: 1 },
+            Factor::CurvatureMean {
+                rho,
+                from_level: 1,
+                until_level: usize::MAX,
+            },
             Factor::CurvatureVariance {
                 varsigma,
                 from_level: 2,
+                until_level: usize::MAX,
             },
         ])
     }
@@ -203,13 +268,44 @@ impl Rescale {
         f
     }
 
+    /// §13's "Knr3" (§3.5): fG·fQ on levels 1–2, then fK·fr from level 3 (ρ_K = 1, ν_r = 10);
+    /// φ = fG·fQ·fK·fr / 16, each neutral (2) outside its levels.
+    pub fn aggregate_shape_factors(rho: f64, varsigma: f64) -> Vec<Factor> {
+        vec![
+            Factor::CurvatureMean {
+                rho,
+                from_level: 1,
+                until_level: 2,
+            },
+            Factor::CurvatureVariance {
+                varsigma,
+                from_level: 2,
+                until_level: 2,
+            },
+            Factor::ShapeCurvature {
+                rho_k: 1.0,
+                from_level: 3,
+            },
+            Factor::SurfaceVariation {
+                nu_r: 10.0,
+                from_level: 3,
+            },
+        ]
+    }
+
     /// Whether a factor reads the §3.4 planar moments (the pyramid must carry them).
     pub fn needs_planar(&self) -> bool {
         match self {
             Rescale::None => false,
-            Rescale::Paper(f) | Rescale::Normalized(f) => f
-                .iter()
-                .any(|f| matches!(f, Factor::NormalAngle { .. } | Factor::PlaneFit { .. })),
+            Rescale::Paper(f) | Rescale::Normalized(f) => f.iter().any(|f| {
+                matches!(
+                    f,
+                    Factor::NormalAngle { .. }
+                        | Factor::PlaneFit { .. }
+                        | Factor::ShapeCurvature { .. }
+                        | Factor::SurfaceVariation { .. }
+                )
+            }),
         }
     }
 
@@ -346,6 +442,13 @@ mod tests {
     }
 
     #[test]
+    fn factors_on_aggregate_moments_make_the_pyramid_carry_them() {
+        assert!(!Rescale::default_factors(1.0, 1.0).needs_planar());
+        assert!(Rescale::Normalized(Rescale::planar_factors(1.0, 1.0)).needs_planar());
+        assert!(Rescale::Normalized(Rescale::aggregate_shape_factors(1.0, 1.0)).needs_planar());
+    }
+
+    #[test]
     fn planar_factors_are_neutral_on_a_plane_and_cut_a_crease() {
         let fn_ = Factor::NormalAngle {
             nu: 5.0,
@@ -392,6 +495,7 @@ mod tests {
         let f = Factor::CurvatureMean {
             rho: 1.0,
             from_level: 1,
+            until_level: usize::MAX,
         };
         assert_eq!(f.value(&level, 1, 0, 1), 2.0);
         assert!((f.value(&level, 1, 0, 2) - (1.0 + (-2.0f64).exp())).abs() < 1e-15);
@@ -399,6 +503,7 @@ mod tests {
         let q = Factor::CurvatureVariance {
             varsigma: 1.0,
             from_level: 2,
+            until_level: usize::MAX,
         };
         assert_eq!(q.value(&level, 1, 0, 2), 2.0);
         assert!((q.value(&level, 2, 0, 2) - (1.0 + (-0.5f64).exp())).abs() < 1e-15);

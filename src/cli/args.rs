@@ -288,6 +288,12 @@ pub struct HierarchyArgs {
     /// literal φ ∈ (1, 4]) or none.
     #[arg(long, value_enum, default_value_t = RescaleArg::Normalized)]
     pub rescale: RescaleArg,
+    /// Which statistics rescale coarse couplings: curvature (the paper's: mean and variance of
+    /// point curvature, fG·fQ) or aggregate (ALGORITHM.md §3.5 "Knr3": fG·fQ on levels 1–2, then
+    /// each aggregate's own normal-spread curvature and surface variation, which point noise
+    /// does not reach).
+    #[arg(long, value_enum, default_value_t = MultiscaleArg::Curvature)]
+    pub multiscale: MultiscaleArg,
     /// For piecewise-planar scenes (buildings, rooms, CAD): also compare neighbouring aggregates'
     /// mean normals and how planar their union is (ALGORITHM.md §3.4), from level 2, so facets
     /// split along their edges. Curvature alone does not split planes.
@@ -313,6 +319,15 @@ pub enum DetectArg {
     Gamma,
     /// Γᶜ < τ_c.
     Contrast,
+}
+
+/// Statistics of the coupling rescale.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MultiscaleArg {
+    /// fG·fQ at every level (the paper's).
+    Curvature,
+    /// fG·fQ on levels 1–2, then fK·fr (§3.5).
+    Aggregate,
 }
 
 /// Coupling rescale forms.

@@ -1,8 +1,8 @@
 //! Validation of the command line into library configs: the only place that refuses parameters.
 
 use super::args::{
-    DetectArg, FeaturesArgs, GeomK, GraphArg, RelaxArg, RenderArgs, RescaleArg, SegmentArgs,
-    ViewArg,
+    DetectArg, FeaturesArgs, GeomK, GraphArg, MultiscaleArg, RelaxArg, RenderArgs, RescaleArg,
+    SegmentArgs, ViewArg,
 };
 use crate::error::{Error, Result};
 use crate::io;
@@ -210,14 +210,21 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
     check("--max-contrast", h.max_contrast > 0.0, || {
         format!("{} must be > 0", h.max_contrast)
     })?;
-    let factors = if h.planar {
-        Rescale::planar_factors(h.rho, h.varsigma)
-    } else {
-        match Rescale::default_factors(h.rho, h.varsigma) {
+    let mut factors = match h.multiscale {
+        MultiscaleArg::Curvature => match Rescale::default_factors(h.rho, h.varsigma) {
             Rescale::Normalized(f) => f,
             _ => unreachable!("default_factors is normalised"),
-        }
+        },
+        MultiscaleArg::Aggregate => Rescale::aggregate_shape_factors(h.rho, h.varsigma),
     };
+    if h.planar {
+        // fN and fR on top of whichever statistics were chosen.
+        factors.extend(
+            Rescale::planar_factors(h.rho, h.varsigma)
+                .into_iter()
+                .skip(2),
+        );
+    }
     if h.planar && h.rescale == RescaleArg::None {
         return Err(Error::Parameter {
             name: "--planar",
