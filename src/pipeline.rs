@@ -341,7 +341,6 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
             let mut knn = vec![u32::MAX; n * k];
             let mut normals = vec![[0.0f32; 3]; n];
             let mut curvature = vec![0.0f32; n];
-            let mut variation = vec![0.0f32; n];
             let mut nearest = vec![0.0f32; n];
             progress.start("neighbours and geometry", n as u64);
             index.knn_blocks(&xyz, kmax, |block| {
@@ -351,11 +350,10 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
                     .par_chunks_mut(k)
                     .zip(normals[s..e].par_iter_mut())
                     .zip(curvature[s..e].par_iter_mut())
-                    .zip(variation[s..e].par_iter_mut())
                     .zip(nearest[s..e].par_iter_mut())
                     .enumerate()
                     .with_min_len(512)
-                    .for_each(|(r, ((((row, nrm), curv), var), near))| {
+                    .for_each(|(r, (((row, nrm), curv), near))| {
                         let (idx, d2) = block.row(r);
                         let take = idx.len().min(k);
                         row[..take].copy_from_slice(&idx[..take]);
@@ -368,7 +366,6 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
                         );
                         *nrm = g.normal;
                         *curv = g.curvature;
-                        *var = g.surface_variation;
                     });
                 progress.advance(block.len as u64);
             });
@@ -392,7 +389,6 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
                 Geometry {
                     normals,
                     curvature,
-                    surface_variation: variation,
                     area: None,
                     oriented: orient.is_some(),
                     degenerate,
@@ -616,7 +612,7 @@ pub fn segment(
     };
     let candidates = detect::detect(&pyramid, &detect_params);
     let interp_t = pyramid.transposes(candidates.iter().map(|c| c.level).max().unwrap_or(0));
-    let total: f64 = pyramid.levels[0].area.iter().sum();
+    let total = pyramid.levels[0].total_area();
     let delta2 = 1.0 - config.refine.delta;
     let refined: Vec<(detect::Candidate, Vec<(u32, f64)>)> = candidates
         .par_iter()
@@ -632,7 +628,7 @@ pub fn segment(
         let area: f64 = indicator
             .iter()
             .filter(|e| e.1 > delta2)
-            .map(|e| pyramid.levels[0].area[e.0 as usize])
+            .map(|e| pyramid.levels[0].area_at(e.0 as usize))
             .sum();
         let mask = area / total;
         // The area window is checked on the refined mask too (§2.7).

@@ -85,9 +85,9 @@ fn pyramid(n: usize, rescale: Rescale, degree_cap: f64) -> (Pyramid, hagg::pipel
 fn hierarchy_invariants() {
     let (p, _) = pyramid(30_000, Rescale::default_factors(1.0, 1.0), 64.0);
     assert!(p.top() >= 5, "{} levels", p.top());
-    let total: f64 = p.levels[0].area.iter().sum();
+    let total = p.levels[0].total_area();
     for (s, level) in p.levels.iter().enumerate() {
-        let a: f64 = level.area.iter().sum();
+        let a = level.total_area();
         assert!(
             (a - total).abs() <= 1e-12 * total,
             "level {s}: area {a} vs {total}"

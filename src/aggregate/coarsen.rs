@@ -37,8 +37,9 @@ pub fn select_seeds(level: &Level, order_key: &[u64], theta: f64) -> Vec<u32> {
     let mut order: Vec<u32> = (0..n as u32).collect();
     order.par_sort_unstable_by(|&a, &b| {
         let (a, b) = (a as usize, b as usize);
-        level.area[b]
-            .total_cmp(&level.area[a])
+        level
+            .area_at(b)
+            .total_cmp(&level.area_at(a))
             .then(order_key[a].cmp(&order_key[b]))
             .then(a.cmp(&b))
     });

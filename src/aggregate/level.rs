@@ -213,7 +213,8 @@ pub struct Level {
     pub internal: Vec<f64>,
     /// Fuzzy internal-edge count (the count product's diagonal); empty at level 0.
     pub count_internal: Vec<f64>,
-    /// Area (point count for point sets, vertex area for meshes).
+    /// Area (point count for point sets, vertex area for meshes); empty at level 0 of a point
+    /// set, where every point's area is 1 (read it with [`Level::area_at`]).
     pub area: Vec<f64>,
     /// Area-weighted first moment of the curvature property f = κ_H/μ_κ (G = m1).
     pub m1: Vec<f64>,
@@ -274,12 +275,27 @@ pub fn covariance(x1: &[f64; 3], x2: &[f64; 6]) -> [f64; 6] {
 impl Level {
     /// Number of nodes.
     pub fn len(&self) -> usize {
-        self.area.len()
+        self.m1.len()
     }
 
     /// True when the level has no node.
     pub fn is_empty(&self) -> bool {
-        self.area.is_empty()
+        self.m1.is_empty()
+    }
+
+    /// The area of node `k` (1 where areas are implicit).
+    #[inline]
+    pub fn area_at(&self, k: usize) -> f64 {
+        self.area.get(k).copied().unwrap_or(1.0)
+    }
+
+    /// Σ_k area.
+    pub fn total_area(&self) -> f64 {
+        if self.area.is_empty() {
+            self.len() as f64
+        } else {
+            self.area.iter().sum()
+        }
     }
 
     /// G_k, the aggregate's mean curvature property.

@@ -82,7 +82,7 @@ pub struct Pyramid {
 ///
 /// Takes the graph, weights and positions by value: level 0 is the fine graph, not a copy of it
 /// (the positions become its centroids; take them back from `levels[0].centroid`). Areas are the
-/// geometry's vertex areas for meshes, 1 per point for point sets.
+/// geometry's vertex areas for meshes, 1 per point (implicit) for point sets.
 pub fn fine_level(
     graph: NeighborGraph,
     weights: EdgeWeights,
@@ -90,9 +90,10 @@ pub fn fine_level(
     xyz: Vec<Vec3>,
 ) -> Level {
     let n = graph.len();
+    // Point sets: every point has area 1, kept implicit (8 bytes a point).
     let area: Vec<f64> = match &geometry.area {
         Some(a) => a.iter().map(|&x| (x as f64).max(0.0)).collect(),
-        None => vec![1.0; n],
+        None => Vec::new(),
     };
     let f: Vec<f64> = (0..n)
         .map(|i| kappa(geometry, i) / weights.mean_kappa)

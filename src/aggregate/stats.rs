@@ -113,7 +113,7 @@ impl Factor {
             },
             Factor::PlaneFit { nu_r, from_level } => match &level.planar {
                 Some(pl) if s >= from_level => {
-                    let (ak, al) = (level.area[k], level.area[l]);
+                    let (ak, al) = (level.area_at(k), level.area_at(l));
                     if ak + al <= 0.0 {
                         return 2.0;
                     }
@@ -164,7 +164,7 @@ pub fn coarse_planar(fine: &Level, pt: &SparseRows) -> Option<Planar> {
             let (mut t, mut x1, mut x2, mut area) = ([0.0f64; 6], [0.0f64; 3], [0.0f64; 6], 0.0);
             for (&i, &p_ik) in children.iter().zip(p) {
                 let i = i as usize;
-                let w = p_ik * fine.area[i];
+                let w = p_ik * fine.area_at(i);
                 let (ti, x1i, x2i) = of(i);
                 area += w;
                 for a in 0..6 {
@@ -360,7 +360,7 @@ pub fn coarse_moments(
             let (mut m1, mut m2, mut c) = (0.0, 0.0, [0.0f64; 3]);
             for (&i, &p_ik) in children.iter().zip(p) {
                 let i = i as usize;
-                let w = p_ik * fine.area[i];
+                let w = p_ik * fine.area_at(i);
                 area += w;
                 m1 += w * fine.m1[i];
                 m2 += w * fine.m2_at(i);

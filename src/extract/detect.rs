@@ -95,11 +95,11 @@ pub struct Candidate {
 /// Every aggregate of every level ≥ 1 that passes the rule and the area window, with the
 /// saliency of all aggregates per level for calibration.
 pub fn detect(pyramid: &Pyramid, params: &DetectParams) -> Vec<Candidate> {
-    let total: f64 = pyramid.levels[0].area.iter().sum();
+    let total = pyramid.levels[0].total_area();
     let mut out = Vec::new();
     for (s, level) in pyramid.levels.iter().enumerate().skip(1) {
         for k in 0..level.len() {
-            let frac = level.area[k] / total;
+            let frac = level.area_at(k) / total;
             if frac < params.min_area || frac > params.max_area {
                 continue;
             }

@@ -7,7 +7,7 @@
 //!  curvature_i = ±|δ_i|, + when δ_i·n_i ≥ 0 (convex)
 //! ```
 
-use super::{points, Geometry};
+use super::Geometry;
 use crate::graph::NeighborGraph;
 use crate::math::{cross, dot, norm, normalize, sub, Vec3};
 use rayon::prelude::*;
@@ -46,14 +46,14 @@ pub fn estimate(
             area[v] += a / 3.0;
         }
     }
-    let per_vertex: Vec<(Vec3, f32, f32)> = (0..n)
+    let per_vertex: Vec<(Vec3, f32)> = (0..n)
         .into_par_iter()
         .with_min_len(1 << 12)
         .map(|i| {
             let Some(mut normal) =
                 normalize([acc[i][0] as f32, acc[i][1] as f32, acc[i][2] as f32])
             else {
-                return ([f32::NAN; 3], f32::NAN, f32::NAN);
+                return ([f32::NAN; 3], f32::NAN);
             };
             if let Some(o) = orient {
                 if dot(normal, o[i]) < 0.0 {
@@ -85,18 +85,14 @@ pub fn estimate(
             } else {
                 -magnitude
             };
-            let sv = points::estimate(xyz, i, nbrs, None).surface_variation;
-            (normal, curvature, sv)
+            (normal, curvature)
         })
         .collect();
     let degenerate = per_vertex.iter().filter(|v| v.0[0].is_nan()).count();
-    let (normals, rest): (Vec<Vec3>, Vec<(f32, f32)>) =
-        per_vertex.into_iter().map(|(a, b, c)| (a, (b, c))).unzip();
-    let (curvature, surface_variation) = rest.into_iter().unzip();
+    let (normals, curvature): (Vec<Vec3>, Vec<f32>) = per_vertex.into_iter().unzip();
     Geometry {
         normals,
         curvature,
-        surface_variation,
         area: Some(area.into_iter().map(|a| a as f32).collect()),
         oriented: true,
         degenerate,

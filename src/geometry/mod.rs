@@ -19,8 +19,6 @@ pub struct Geometry {
     /// sign of δ·n (length, the paper's normalised mean curvature, §1.1). Positive = convex
     /// along the stored normal. NaN where undefined.
     pub curvature: Vec<f32>,
-    /// Pauly's surface variation λ₀ / (λ₀ + λ₁ + λ₂) ∈ [0, 1/3]; NaN where undefined.
-    pub surface_variation: Vec<f32>,
     /// Vertex areas (meshes: a third of the adjacent triangles' area, §1.1); `None` for point
     /// sets, whose area is the point count (§5.1).
     pub area: Option<Vec<f32>>,
