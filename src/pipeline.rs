@@ -597,7 +597,8 @@ pub fn segment(
     let xyz = std::mem::take(&mut features.xyz);
     let mut fine = fine_level(graph, weights, &features.geometry, xyz);
     if config.pyramid.rescale.needs_planar() {
-        fine.fine_normals = features.geometry.normals.clone();
+        // Moved, not copied, like the positions; both come back after the partition.
+        fine.fine_normals = std::mem::take(&mut features.geometry.normals);
     }
     laps.lap("similarity");
     let mut pyramid = Pyramid::build_from(fine, &config.pyramid);
@@ -649,6 +650,9 @@ pub fn segment(
     // The couplings' last use was refinement; the partition needs P only.
     pyramid.drop_couplings();
     features.xyz = std::mem::take(&mut pyramid.levels[0].centroid);
+    if features.geometry.normals.is_empty() {
+        features.geometry.normals = std::mem::take(&mut pyramid.levels[0].fine_normals);
+    }
     laps.lap("detect+refine");
     let n = features.xyz.len();
     let m = config

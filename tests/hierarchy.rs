@@ -448,8 +448,13 @@ fn normal_spread_curvature_measures_a_sphere_at_every_level() {
     assert!(config.rescale.needs_planar());
     fine.fine_normals = f.geometry.normals.clone();
     let p = Pyramid::build_from(fine, &config);
+    let first = config
+        .rescale
+        .planar_from()
+        .expect("fK and fr read the moments");
+    assert!(p.levels[..first].iter().all(|l| l.planar.is_none()));
     let mut checked = 0;
-    for s in 2..=p.top() {
+    for s in first..=p.top() {
         let level = &p.levels[s];
         if level.len() < 20 {
             break;
@@ -457,7 +462,7 @@ fn normal_spread_curvature_measures_a_sphere_at_every_level() {
         let pl = level
             .planar
             .as_ref()
-            .expect("planar moments on coarse levels");
+            .expect("moments from the first level that reads them");
         let mut kn = pl.kn.clone();
         kn.sort_by(f64::total_cmp);
         let median = kn[kn.len() / 2];
@@ -468,5 +473,5 @@ fn normal_spread_curvature_measures_a_sphere_at_every_level() {
         );
         checked += 1;
     }
-    assert!(checked >= 4, "{checked} levels checked");
+    assert!(checked >= 3, "{checked} levels checked");
 }

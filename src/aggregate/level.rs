@@ -223,7 +223,8 @@ pub struct Level {
     /// Area-weighted centroid (relative coordinates), for the seed order's tie-break (f32: it
     /// only feeds 21-bit Morton keys).
     pub centroid: Vec<[f32; 3]>,
-    /// Level 0 with `--planar` only: the points' normals (T⁰ = n nᵀ, §3.4); empty otherwise.
+    /// Level 0, when a factor reads the §3.4 moments: the points' normals (T⁰ = n nᵀ); empty
+    /// otherwise.
     pub fine_normals: Vec<[f32; 3]>,
     /// Coarse levels with `--planar` only: the §3.4 moments.
     pub planar: Option<Planar>,

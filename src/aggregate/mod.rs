@@ -161,8 +161,18 @@ impl Pyramid {
             let p = coarsen::interpolation(cur, &coarse_of, &config.coarsen);
             let pt = p.transpose(coarse);
             let (area, m1, m2, centroid) = stats::coarse_moments(cur, &pt);
-            let planar = stats::coarse_planar(cur, &pt);
             let g = galerkin::galerkin(cur, &p, pt, coarse);
+            let s = levels.len();
+            // The §3.4 moments exist from the first level a factor reads them, computed there
+            // straight from level 0 and carried upward (the levels above are small).
+            let planar = match config.rescale.planar_from() {
+                Some(first) if s == first => {
+                    let chain: Vec<&SparseRows> = interp.iter().chain([&p]).collect();
+                    Some(stats::planar_from_fine(&levels[0], &chain, coarse))
+                }
+                Some(first) if s > first => stats::coarse_planar(cur, &p, coarse),
+                _ => None,
+            };
             let mut next = Level {
                 coupling: Couplings::F64(g.coupling),
                 count: EntryCounts::Values(g.count),
@@ -176,7 +186,6 @@ impl Pyramid {
                 fine_normals: Vec::new(),
                 planar,
             };
-            let s = levels.len();
             config.rescale.apply(&mut next, s);
             let pruned = config.degree_cap > 0.0 && next.mean_degree() > config.degree_cap;
             if pruned {

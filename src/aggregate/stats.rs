@@ -133,58 +133,117 @@ impl Factor {
     }
 }
 
-/// The §3.4 planar moments of the coarse level from `fine` (which carries either level 0's
-/// normals or its own planar moments); `None` when it carries neither.
-pub fn coarse_planar(fine: &Level, pt: &SparseRows) -> Option<Planar> {
-    let level0 = !fine.fine_normals.is_empty();
-    if !level0 && fine.planar.is_none() {
-        return None;
+/// Per node: Σw·T (6), Σw·X1 (3), Σw·X2 (6) and Σw (the area), w = p_ik a_i.
+type Sums = [f64; 16];
+
+/// Level 0's moments of point `i`: T = n nᵀ (0 where the normal is undefined), X1 = x,
+/// X2 = x xᵀ.
+fn point_moments(fine: &Level, i: usize) -> [f64; 15] {
+    use crate::geometry::eigen::outer;
+    let n = fine.fine_normals[i].map(|v| v as f64);
+    let t = if n[0].is_finite() { outer(n) } else { [0.0; 6] };
+    let x = fine.centroid[i].map(|v| v as f64);
+    let x2 = outer(x);
+    std::array::from_fn(|a| match a {
+        0..=5 => t[a],
+        6..=8 => x[a - 6],
+        _ => x2[a - 9],
+    })
+}
+
+fn accumulate(sum: &mut Sums, w: f64, m: &[f64; 15]) {
+    for (s, v) in sum.iter_mut().zip(m) {
+        *s += w * v;
     }
-    type Moments = ([f64; 6], [f64; 3], [f64; 6]);
-    let of = |i: usize| -> Moments {
-        if level0 {
-            use crate::geometry::eigen::outer;
-            let n = fine.fine_normals[i].map(|v| v as f64);
-            let t = if n[0].is_finite() { outer(n) } else { [0.0; 6] };
-            let x = fine.centroid[i].map(|v| v as f64);
-            (t, x, outer(x))
-        } else {
-            let pl = fine
-                .planar
-                .as_ref()
-                .unwrap_or_else(|| unreachable!("checked above"));
-            (pl.t[i], pl.x1[i], pl.x2[i])
-        }
-    };
-    let per: Vec<(Moments, [f64; 3], f64, f64, f64)> = (0..pt.rows())
+    sum[15] += w;
+}
+
+/// The §3.4 moments of the level whose composed interpolation from level 0 is `chain` (P⁰, P¹,
+/// …, the last one this level's), straight from level 0's normals and positions: π-averaging
+/// level by level gives the same moments (Σ_j p_ij a_i/a_j · p_jk a_j/a_k = (P⁰P¹)_ik a_i/a_k),
+/// so the large levels below the first factor that reads them need not carry them (at 1M points
+/// levels 1–2 would hold 66 MB of moments).
+///
+/// Four fixed parts of level 0 in parallel, summed in order: the same bits for any thread
+/// count. Complexity O(N · r · |chain|) for composed rows of r entries.
+pub fn planar_from_fine(fine: &Level, chain: &[&SparseRows], coarse: usize) -> Planar {
+    const PARTS: usize = 4;
+    let n = fine.len();
+    let per = n.div_ceil(PARTS).max(1);
+    let parts: Vec<Vec<Sums>> = (0..PARTS)
         .into_par_iter()
-        .with_min_len(1 << 10)
-        .map(|k| {
-            let (children, p) = pt.row(k);
-            let (mut t, mut x1, mut x2, mut area) = ([0.0f64; 6], [0.0f64; 3], [0.0f64; 6], 0.0);
-            for (&i, &p_ik) in children.iter().zip(p) {
-                let i = i as usize;
-                let w = p_ik * fine.area_at(i);
-                let (ti, x1i, x2i) = of(i);
-                area += w;
-                for a in 0..6 {
-                    t[a] += w * ti[a];
-                    x2[a] += w * x2i[a];
+        .map(|part| {
+            let mut acc = vec![[0.0f64; 16]; coarse];
+            let (mut row, mut next): (Vec<(u32, f64)>, Vec<(u32, f64)>) = (Vec::new(), Vec::new());
+            for i in part * per..((part + 1) * per).min(n) {
+                row.clear();
+                let (c, v) = chain[0].row(i);
+                row.extend(c.iter().copied().zip(v.iter().copied()));
+                for p in &chain[1..] {
+                    next.clear();
+                    for &(j, w) in &row {
+                        let (c, v) = p.row(j as usize);
+                        next.extend(c.iter().zip(v).map(|(&c, &v)| (c, w * v)));
+                    }
+                    row.clear();
+                    super::level::merge_sparse_into(&mut next, &mut row);
                 }
-                for a in 0..3 {
-                    x1[a] += w * x1i[a];
+                let m = point_moments(fine, i);
+                let a = fine.area_at(i);
+                for &(k, q) in &row {
+                    accumulate(&mut acc[k as usize], q * a, &m);
                 }
             }
+            acc
+        })
+        .collect();
+    let mut total = vec![[0.0f64; 16]; coarse];
+    for part in parts {
+        for (t, s) in total.iter_mut().zip(part) {
+            for (a, b) in t.iter_mut().zip(s) {
+                *a += b;
+            }
+        }
+    }
+    finish_planar(total)
+}
+
+/// The §3.4 moments of the coarse level from `fine`'s own (through P, in fine-node order);
+/// `None` when `fine` carries none.
+pub fn coarse_planar(fine: &Level, p: &SparseRows, coarse: usize) -> Option<Planar> {
+    let pl = fine.planar.as_ref()?;
+    let mut acc = vec![[0.0f64; 16]; coarse];
+    for i in 0..fine.len() {
+        let m: [f64; 15] = std::array::from_fn(|a| match a {
+            0..=5 => pl.t[i][a],
+            6..=8 => pl.x1[i][a - 6],
+            _ => pl.x2[i][a - 9],
+        });
+        let a = fine.area_at(i);
+        let (cs, ps) = p.row(i);
+        for (&k, &p_ik) in cs.iter().zip(ps) {
+            accumulate(&mut acc[k as usize], p_ik * a, &m);
+        }
+    }
+    Some(finish_planar(acc))
+}
+
+/// Normalises the sums and derives what the factors read: n̄ (principal eigenvector of T), the
+/// surface variation r(C) and kn = √(D / (l1 + l2)) with D = 1 − λmax(T)/tr T (§3.5).
+fn finish_planar(sums: Vec<Sums>) -> Planar {
+    let per: Vec<([f64; 6], [f64; 3], [f64; 6], [f64; 3], f64, f64, f64)> = sums
+        .into_par_iter()
+        .with_min_len(1 << 10)
+        .map(|s| {
+            let area = s[15];
             let inv = if area > 0.0 { 1.0 / area } else { 0.0 };
-            t.iter_mut()
-                .chain(x2.iter_mut())
-                .chain(x1.iter_mut())
-                .for_each(|v| *v *= inv);
+            let t: [f64; 6] = std::array::from_fn(|a| s[a] * inv);
+            let x1: [f64; 3] = std::array::from_fn(|a| s[6 + a] * inv);
+            let x2: [f64; 6] = std::array::from_fn(|a| s[9 + a] * inv);
             let ev = crate::geometry::eigen::eigenvalues(&t);
             let normal = crate::geometry::eigen::eigenvector(&t, ev[2]).unwrap_or([0.0; 3]);
             let c = super::level::covariance(&x1, &x2);
             let r = super::level::surface_variation(&c);
-            // kn = sqrt(D / (l1 + l2)), D = 1 − λmax(T)/tr T the normal dispersion (§3.5).
             let trace_t = t[0] + t[3] + t[5];
             let d = if trace_t > 0.0 {
                 (1.0 - ev[2] / trace_t).max(0.0)
@@ -198,12 +257,12 @@ pub fn coarse_planar(fine: &Level, pt: &SparseRows) -> Option<Planar> {
             } else {
                 0.0
             };
-            ((t, x1, x2), normal, r, kn, area)
+            (t, x1, x2, normal, r, kn, area)
         })
         .collect();
     let mut out = Planar::default();
     let (mut kn_sum, mut area_sum) = (0.0, 0.0);
-    for ((t, x1, x2), normal, r, kn, area) in per {
+    for (t, x1, x2, normal, r, kn, area) in per {
         out.t.push(t);
         out.x1.push(x1);
         out.x2.push(x2);
@@ -218,7 +277,7 @@ pub fn coarse_planar(fine: &Level, pt: &SparseRows) -> Option<Planar> {
     } else {
         0.0
     };
-    Some(out)
+    out
 }
 
 /// How couplings are rescaled at each coarse level.
@@ -291,6 +350,24 @@ impl Rescale {
                 from_level: 3,
             },
         ]
+    }
+
+    /// The first level at which a factor reads the §3.4 moments (the pyramid carries them from
+    /// there on), if any does.
+    pub fn planar_from(&self) -> Option<usize> {
+        match self {
+            Rescale::None => None,
+            Rescale::Paper(f) | Rescale::Normalized(f) => f
+                .iter()
+                .filter_map(|f| match *f {
+                    Factor::NormalAngle { from_level, .. }
+                    | Factor::PlaneFit { from_level, .. }
+                    | Factor::ShapeCurvature { from_level, .. }
+                    | Factor::SurfaceVariation { from_level, .. } => Some(from_level.max(1)),
+                    _ => None,
+                })
+                .min(),
+        }
     }
 
     /// Whether a factor reads the §3.4 planar moments (the pyramid must carry them).
