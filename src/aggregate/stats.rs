@@ -174,7 +174,8 @@ pub fn planar_from_fine(fine: &Level, chain: &[&SparseRows], coarse: usize) -> P
         .into_par_iter()
         .map(|part| {
             let mut acc = vec![[0.0f64; 16]; coarse];
-            let (mut row, mut next): (Vec<(u32, f64)>, Vec<(u32, f64)>) = (Vec::new(), Vec::new());
+            let mut row: Vec<(u32, f64)> = Vec::new();
+            let mut next: Vec<(u32, f64)> = Vec::new();
             for i in part * per..((part + 1) * per).min(n) {
                 row.clear();
                 let (c, v) = chain[0].row(i);
@@ -231,7 +232,9 @@ pub fn coarse_planar(fine: &Level, p: &SparseRows, coarse: usize) -> Option<Plan
 /// Normalises the sums and derives what the factors read: n̄ (principal eigenvector of T), the
 /// surface variation r(C) and kn = √(D / (l1 + l2)) with D = 1 − λmax(T)/tr T (§3.5).
 fn finish_planar(sums: Vec<Sums>) -> Planar {
-    let per: Vec<([f64; 6], [f64; 3], [f64; 6], [f64; 3], f64, f64, f64)> = sums
+    // Per node: T, X1, X2, n̄, r, kn, area.
+    type Node = ([f64; 6], [f64; 3], [f64; 6], [f64; 3], f64, f64, f64);
+    let per: Vec<Node> = sums
         .into_par_iter()
         .with_min_len(1 << 10)
         .map(|s| {
