@@ -375,18 +375,7 @@ impl Rescale {
 
     /// Whether a factor reads the §3.4 planar moments (the pyramid must carry them).
     pub fn needs_planar(&self) -> bool {
-        match self {
-            Rescale::None => false,
-            Rescale::Paper(f) | Rescale::Normalized(f) => f.iter().any(|f| {
-                matches!(
-                    f,
-                    Factor::NormalAngle { .. }
-                        | Factor::PlaneFit { .. }
-                        | Factor::ShapeCurvature { .. }
-                        | Factor::SurfaceVariation { .. }
-                )
-            }),
-        }
+        self.planar_from().is_some()
     }
 
     /// Multiplies every off-diagonal coupling of `level` (at level index `s`) by φ.
