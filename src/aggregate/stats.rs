@@ -64,6 +64,12 @@ pub enum Factor {
     },
 }
 
+/// 1 + exp(−c |a − b|): 2 for equal statistics, towards 1 as they differ (the paper's form).
+#[inline]
+fn alike(c: f64, a: f64, b: f64) -> f64 {
+    1.0 + (-c * (a - b).abs()).exp()
+}
+
 impl Factor {
     /// The factor for coupling (k, l) at level `s`, in (1, 2]; 2 (neutral) before its level.
     #[inline]
@@ -77,7 +83,7 @@ impl Factor {
                 if s < from_level || s > until_level {
                     2.0
                 } else {
-                    1.0 + (-rho * (level.mean(k) - level.mean(l)).abs()).exp()
+                    alike(rho, level.mean(k), level.mean(l))
                 }
             }
             Factor::CurvatureVariance {
@@ -88,19 +94,17 @@ impl Factor {
                 if s < from_level || s > until_level {
                     2.0
                 } else {
-                    1.0 + (-varsigma * (level.variance(k) - level.variance(l)).abs()).exp()
+                    alike(varsigma, level.variance(k), level.variance(l))
                 }
             }
             Factor::ShapeCurvature { rho_k, from_level } => match &level.planar {
                 Some(pl) if s >= from_level && pl.kn_mean > 0.0 => {
-                    1.0 + (-rho_k * (pl.kn[k] - pl.kn[l]).abs() / pl.kn_mean).exp()
+                    alike(rho_k / pl.kn_mean, pl.kn[k], pl.kn[l])
                 }
                 _ => 2.0,
             },
             Factor::SurfaceVariation { nu_r, from_level } => match &level.planar {
-                Some(pl) if s >= from_level => {
-                    1.0 + (-nu_r * (pl.variation[k] - pl.variation[l]).abs()).exp()
-                }
+                Some(pl) if s >= from_level => alike(nu_r, pl.variation[k], pl.variation[l]),
                 _ => 2.0,
             },
             Factor::NormalAngle { nu, from_level } => match &level.planar {
