@@ -334,28 +334,29 @@ impl Rescale {
         f
     }
 
-    /// The paper's fG·fQ at every level plus §3.5's aggregate-scale fK (ρ_K = 1) and fr
-    /// (ν_r = 10) from level 3: φ = fG·fQ·fK·fr / 16.
-    ///
-    /// §13's "Knr3" stops fG·fQ after level 2 instead. Measured: Knr3 lost the snowman's big
-    /// sphere as a refined feature (1 of 2 parts; fK barely separates two spheres whose G differs
-    /// 1 : 1.67), and keeping fG·fQ restores it (2 of 2) while matching or beating Knr3 on the
-    /// sweep's 100k cells (ARI 0.940 / 0.28 / 0.81 against 0.944 / 0.31 / 0.70 at noise 0.1%,
-    /// 0.76 / 0.43 / 0.69 against 0.49 / 0.24 / 0.69 at 0.3%).
+    /// §13's "Knr3" (§3.5): fG·fQ on levels 1–2, then fK·fr from level 3 (ρ_K = 1, ν_r = 10);
+    /// φ = fG·fQ·fK·fr / 16, each neutral (2) outside its levels.
     pub fn aggregate_shape_factors(rho: f64, varsigma: f64) -> Vec<Factor> {
-        let mut f = match Rescale::default_factors(rho, varsigma) {
-            Rescale::Normalized(f) => f,
-            _ => unreachable!("the default is normalised"),
-        };
-        f.push(Factor::ShapeCurvature {
-            rho_k: 1.0,
-            from_level: 3,
-        });
-        f.push(Factor::SurfaceVariation {
-            nu_r: 10.0,
-            from_level: 3,
-        });
-        f
+        vec![
+            Factor::CurvatureMean {
+                rho,
+                from_level: 1,
+                until_level: 2,
+            },
+            Factor::CurvatureVariance {
+                varsigma,
+                from_level: 2,
+                until_level: 2,
+            },
+            Factor::ShapeCurvature {
+                rho_k: 1.0,
+                from_level: 3,
+            },
+            Factor::SurfaceVariation {
+                nu_r: 10.0,
+                from_level: 3,
+            },
+        ]
     }
 
     /// The first level at which a factor reads the §3.4 moments (the pyramid carries them from

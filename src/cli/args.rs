@@ -289,9 +289,9 @@ pub struct HierarchyArgs {
     #[arg(long, value_enum, default_value_t = RescaleArg::Normalized)]
     pub rescale: RescaleArg,
     /// Which statistics rescale coarse couplings: curvature (the paper's: mean and variance of
-    /// point curvature, fG·fQ) or aggregate (fG·fQ, plus from level 3 each aggregate's own
-    /// normal-spread curvature and surface variation, ALGORITHM.md §3.5, which point noise does
-    /// not reach).
+    /// point curvature, fG·fQ) or aggregate (ALGORITHM.md §3.5 "Knr3": fG·fQ on levels 1–2, then
+    /// each aggregate's own normal-spread curvature and surface variation, which point noise
+    /// does not reach).
     #[arg(long, value_enum, default_value_t = MultiscaleArg::Curvature)]
     pub multiscale: MultiscaleArg,
     /// For piecewise-planar scenes (buildings, rooms, CAD): also compare neighbouring aggregates'
@@ -326,7 +326,7 @@ pub enum DetectArg {
 pub enum MultiscaleArg {
     /// fG·fQ at every level (the paper's).
     Curvature,
-    /// fG·fQ, plus fK·fr from level 3 (§3.5).
+    /// fG·fQ on levels 1–2, then fK·fr (§3.5).
     Aggregate,
 }
 
