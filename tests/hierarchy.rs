@@ -475,3 +475,32 @@ fn normal_spread_curvature_measures_a_sphere_at_every_level() {
     }
     assert!(checked >= 3, "{checked} levels checked");
 }
+
+#[test]
+fn aggregate_moments_are_the_same_for_any_thread_count() {
+    // The §3.4/§3.5 moments are composed from level 0 in fixed parts; output must not depend on
+    // the number of threads.
+    let dir = tempdir("aggregate-threads");
+    let input = sample("b9_training.ply");
+    let outputs: Vec<Vec<u8>> = ["1", "2", "3"]
+        .iter()
+        .map(|t| {
+            let out = dir.join(format!("o{t}.ply"));
+            let (code, _, err) = run(&[
+                &"segment",
+                &input,
+                &"-o",
+                &out,
+                &"--multiscale",
+                &"aggregate",
+                &"--planar",
+                &"--threads",
+                t,
+                &"-q",
+            ]);
+            assert_eq!(code, 0, "{err}");
+            std::fs::read(&out).unwrap()
+        })
+        .collect();
+    assert!(outputs[1] == outputs[0] && outputs[2] == outputs[0]);
+}
