@@ -9,6 +9,7 @@
 #   SIZES="25000 100000" NOISES="0.001" scripts/sweep.sh
 #   SCENES="eight-parts layout:1 layout:2 layout:3" SEEDS="1 2" scripts/sweep.sh
 #   SEGMENT_ARGS="--relax swa" scripts/sweep.sh      # measure an option against the defaults
+#   HAGG=/other/build/hagg scripts/sweep.sh          # a given binary (no cargo build)
 #
 # Noise is the standard deviation along the normal as a fraction of the scene's bounding-box
 # diagonal; falloff is the ratio of densest to sparsest density (LiDAR-like, 1 = uniform).
@@ -22,8 +23,14 @@ SEEDS=${SEEDS:-"1"}
 SEGMENT_ARGS=${SEGMENT_ARGS:-}
 OUT=${OUT:-bench-out/sweep}
 mkdir -p "$OUT"
-cargo build --release --quiet
-HAGG=target/release/hagg
+# Per-run scratch files, so sweeps with different options can share $OUT (and its scenes).
+seg="$OUT/seg-$$.ply"
+score="$OUT/score-$$.json"
+trap 'rm -f "$seg" "$score"' EXIT
+if [ -z "${HAGG:-}" ]; then
+  cargo build --release --quiet
+  HAGG=target/release/hagg
+fi
 echo "segment options: ${SEGMENT_ARGS:-(defaults)}; scenes: $SCENES; seeds: $SEEDS"
 echo
 echo "| points | noise | falloff | ARI median | ARI worst | parts found median | parts found worst | seconds (median) |"
@@ -42,10 +49,10 @@ for n in $SIZES; do
             --falloff "$falloff" --seed "$seed" -o "$in"
           start=$(date +%s.%N)
           # shellcheck disable=SC2086
-          $HAGG segment "$in" -o "$OUT/seg.ply" -q $SEGMENT_ARGS
+          $HAGG segment "$in" -o "$seg" -q $SEGMENT_ARGS
           end=$(date +%s.%N)
-          $HAGG score "$OUT/seg.ply" --truth "$in" --truth-property part --json -q > "$OUT/score.json"
-          rows+=("$(python3 - "$OUT/score.json" "$start" "$end" <<'PY'
+          $HAGG score "$seg" --truth "$in" --truth-property part --json -q > "$score"
+          rows+=("$(python3 - "$score" "$start" "$end" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
 found = sum(1 for p in s["parts"] if p[2] >= 0.9)

@@ -523,7 +523,10 @@ pub struct SegmentConfig {
     pub detect: crate::extract::detect::DetectParams,
     /// δ1, sweeps, relaxation rule.
     pub refine: crate::extract::refine::RefineParams,
-    /// Level whose aggregates label the points no feature claims (`None`: the top level).
+    /// How the points no feature claims are labelled.
+    pub rest: crate::extract::partition::Rest,
+    /// With [`Rest::Aggregates`](crate::extract::partition::Rest): the level whose aggregates
+    /// label the points no feature claims (`None`: the top level).
     pub partition_level: Option<usize>,
     /// Levels to write as `level_<m>` partitions.
     pub output_levels: Vec<usize>,
@@ -647,7 +650,18 @@ pub fn segment(
         });
     }
     drop(interp_t);
-    // The couplings' last use was refinement; the partition needs P only.
+    // `label` with connected rest pieces reads the fine graph, the couplings' last use; the
+    // other outputs need P only.
+    let connected_label = (config.rest == partition::Rest::Connected).then(|| {
+        let l0 = &pyramid.levels[0];
+        partition::labels_connected(
+            &found,
+            delta2,
+            (l0.coupling.offsets(), l0.coupling.all_cols()),
+            |i| l0.area_at(i),
+            config.detect.min_area * total,
+        )
+    });
     pyramid.drop_couplings();
     features.xyz = std::mem::take(&mut pyramid.levels[0].centroid);
     if features.geometry.normals.is_empty() {
@@ -659,9 +673,11 @@ pub fn segment(
         .partition_level
         .unwrap_or(pyramid.top())
         .min(pyramid.top());
-    let fallback = pyramid.hard_assignment(m);
     let feature = partition::feature_of(n, &found, delta2);
-    let label = partition::labels(n, &found, delta2, &fallback);
+    let label = match connected_label {
+        Some(l) => l,
+        None => partition::labels(n, &found, delta2, &pyramid.hard_assignment(m)),
+    };
     let level_labels = config
         .output_levels
         .iter()

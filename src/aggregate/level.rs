@@ -152,6 +152,11 @@ impl Couplings {
         with_couplings!(self, w => &w.offsets)
     }
 
+    /// Every row's columns, flat (rows delimited by [`Couplings::offsets`]).
+    pub fn all_cols(&self) -> &[u32] {
+        with_couplings!(self, w => &w.cols)
+    }
+
     /// Columns of row `k`.
     #[inline]
     pub fn cols(&self, k: usize) -> &[u32] {

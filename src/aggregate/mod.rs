@@ -132,6 +132,10 @@ impl Pyramid {
             pruned: false,
             seconds: 0.0,
         }];
+        assert!(
+            !config.rescale.needs_planar() || fine.fine_normals.len() == fine.len(),
+            "the rescale reads aggregate moments: level 0 needs `fine_normals`"
+        );
         // Morton keys of centroids over the fine level's bounds: the seed order's tie-break.
         let (lo, inv) = bounds(&fine.centroid);
         let mut levels = vec![fine];

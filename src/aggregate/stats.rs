@@ -287,6 +287,36 @@ fn finish_planar(sums: Vec<Sums>) -> Planar {
     out
 }
 
+/// Where and how strongly the aggregate statistics of §3.5 act (`--multiscale aggregate`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ShapeFactors {
+    /// Last level of fG (point-curvature mean); `usize::MAX` for every level.
+    pub curvature_until: usize,
+    /// Last level of fQ (point-curvature variance); `usize::MAX` for every level.
+    pub variance_until: usize,
+    /// First level of fK and fr.
+    pub from_level: usize,
+    /// ρ_K of fK.
+    pub rho_k: f64,
+    /// ν_r of fr.
+    pub nu_r: f64,
+}
+
+impl Default for ShapeFactors {
+    /// fG on levels 1–2, fQ from level 2 on, fK (ρ_K = 1) and fr (ν_r = 10) from level 3 (§13's
+    /// "Knr3" keeps fQ on level 2 only; keeping it on lets the snowman's big sphere become one
+    /// aggregate, see ARCHITECTURE.md and the README's sweep).
+    fn default() -> Self {
+        ShapeFactors {
+            curvature_until: 2,
+            variance_until: usize::MAX,
+            from_level: 3,
+            rho_k: 1.0,
+            nu_r: 10.0,
+        }
+    }
+}
+
 /// How couplings are rescaled at each coarse level.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -300,61 +330,70 @@ pub enum Rescale {
 }
 
 impl Rescale {
-    /// The spec's default: fG from level 1, fQ from level 2, ρ = ς = 1, normalised.
+    /// The default: [`Rescale::aggregate_shape_factors`] with [`ShapeFactors::default`],
+    /// normalised.
     pub fn default_factors(rho: f64, varsigma: f64) -> Rescale {
-        Rescale::Normalized(vec![
-            Factor::CurvatureMean {
-                rho,
-                from_level: 1,
-                until_level: usize::MAX,
-            },
-            Factor::CurvatureVariance {
-                varsigma,
-                from_level: 2,
-                until_level: usize::MAX,
-            },
-        ])
+        Rescale::Normalized(Rescale::aggregate_shape_factors(
+            rho,
+            varsigma,
+            &ShapeFactors::default(),
+        ))
     }
 
-    /// The default factors plus §3.4's fN (ν = 5) and fR (ν_R = 30), both from level 2: φ =
-    /// fG·fQ·fN·fR/16 (`--planar`).
-    pub fn planar_factors(rho: f64, varsigma: f64) -> Vec<Factor> {
-        let mut f = match Rescale::default_factors(rho, varsigma) {
-            Rescale::Normalized(f) => f,
-            _ => unreachable!("the default is normalised"),
-        };
-        f.push(Factor::NormalAngle {
-            nu: 5.0,
-            from_level: 2,
-        });
-        f.push(Factor::PlaneFit {
-            nu_r: 30.0,
-            from_level: 2,
-        });
-        f
-    }
-
-    /// §13's "Knr3" (§3.5): fG·fQ on levels 1–2, then fK·fr from level 3 (ρ_K = 1, ν_r = 10);
-    /// φ = fG·fQ·fK·fr / 16, each neutral (2) outside its levels.
-    pub fn aggregate_shape_factors(rho: f64, varsigma: f64) -> Vec<Factor> {
+    /// The paper's statistics (§3.2, the spec's §9 default): fG from level 1 and fQ from level
+    /// 2, at every level (`--multiscale curvature`).
+    pub fn curvature_factors(rho: f64, varsigma: f64) -> Vec<Factor> {
         vec![
             Factor::CurvatureMean {
                 rho,
                 from_level: 1,
-                until_level: 2,
+                until_level: usize::MAX,
             },
             Factor::CurvatureVariance {
                 varsigma,
                 from_level: 2,
-                until_level: 2,
+                until_level: usize::MAX,
+            },
+        ]
+    }
+
+    /// §3.4's fN (ν = 5) and fR (ν_R = 30), both from level 2, to add to either statistics
+    /// (`--planar`).
+    pub fn planar_factors() -> Vec<Factor> {
+        vec![
+            Factor::NormalAngle {
+                nu: 5.0,
+                from_level: 2,
+            },
+            Factor::PlaneFit {
+                nu_r: 30.0,
+                from_level: 2,
+            },
+        ]
+    }
+
+    /// §3.5's aggregate statistics: fG until `shape.curvature_until`, fQ (from level 2) until
+    /// `shape.variance_until`, then fK·fr from `shape.from_level`; φ = fG·fQ·fK·fr / 16, each
+    /// neutral (2) outside its levels.
+    pub fn aggregate_shape_factors(rho: f64, varsigma: f64, shape: &ShapeFactors) -> Vec<Factor> {
+        vec![
+            Factor::CurvatureMean {
+                rho,
+                from_level: 1,
+                until_level: shape.curvature_until,
+            },
+            Factor::CurvatureVariance {
+                varsigma,
+                from_level: 2,
+                until_level: shape.variance_until,
             },
             Factor::ShapeCurvature {
-                rho_k: 1.0,
-                from_level: 3,
+                rho_k: shape.rho_k,
+                from_level: shape.from_level,
             },
             Factor::SurfaceVariation {
-                nu_r: 10.0,
-                from_level: 3,
+                nu_r: shape.nu_r,
+                from_level: shape.from_level,
             },
         ]
     }
@@ -516,9 +555,15 @@ mod tests {
 
     #[test]
     fn factors_on_aggregate_moments_make_the_pyramid_carry_them() {
-        assert!(!Rescale::default_factors(1.0, 1.0).needs_planar());
-        assert!(Rescale::Normalized(Rescale::planar_factors(1.0, 1.0)).needs_planar());
-        assert!(Rescale::Normalized(Rescale::aggregate_shape_factors(1.0, 1.0)).needs_planar());
+        assert!(Rescale::default_factors(1.0, 1.0).needs_planar());
+        assert!(!Rescale::Normalized(Rescale::curvature_factors(1.0, 1.0)).needs_planar());
+        assert!(Rescale::Normalized(Rescale::planar_factors()).needs_planar());
+        let knr3 = ShapeFactors {
+            variance_until: 2,
+            ..Default::default()
+        };
+        let f = Rescale::Normalized(Rescale::aggregate_shape_factors(1.0, 1.0, &knr3));
+        assert_eq!(f.planar_from(), Some(3));
     }
 
     #[test]

@@ -47,8 +47,8 @@ pub enum Command {
     /// feature: the salient part (refined to the finest level) the point belongs to, -1 for none;
     /// parts may be found at several levels and overlap, the point takes the one it belongs to
     /// most. label: a partition of all valid points: the salient parts, most salient first, then
-    /// the top level's aggregates for what no part claims; ids ordered by decreasing size.
-    Segment(SegmentArgs),
+    /// what no part claims, as connected pieces (see --rest); ids ordered by decreasing size.
+    Segment(Box<SegmentArgs>),
     /// Compare a segmentation with ground truth carried as a property of another file with the
     /// same points in the same order: adjusted Rand index, per-part best IoU, purity, coverage.
     Score(ScoreArgs),
@@ -288,12 +288,33 @@ pub struct HierarchyArgs {
     /// literal φ ∈ (1, 4]) or none.
     #[arg(long, value_enum, default_value_t = RescaleArg::Normalized)]
     pub rescale: RescaleArg,
-    /// Which statistics rescale coarse couplings: curvature (the paper's: mean and variance of
-    /// point curvature, fG·fQ) or aggregate (ALGORITHM.md §3.5 "Knr3": fG·fQ on levels 1–2, then
-    /// each aggregate's own normal-spread curvature and surface variation, which point noise
-    /// does not reach).
-    #[arg(long, value_enum, default_value_t = MultiscaleArg::Curvature)]
+    /// Which statistics rescale coarse couplings: aggregate (ALGORITHM.md §3.5: the points'
+    /// mean curvature on levels 1–2 and their curvature variance, then from level 3 each
+    /// aggregate's own normal-spread curvature and surface variation, which point noise does not
+    /// reach) or curvature (the paper's: mean and variance of point curvature, fG·fQ, at every
+    /// level; it stops separating parts as noise or density grows).
+    #[arg(long, value_enum, default_value_t = MultiscaleArg::Aggregate)]
     pub multiscale: MultiscaleArg,
+    /// With --multiscale aggregate: last level at which the point-curvature mean still compares
+    /// aggregates (fG), or `all`. Default 2.
+    #[arg(long, value_name = "M|all", value_parser = parse_level_or_all)]
+    pub curvature_until: Option<usize>,
+    /// With --multiscale aggregate: last level at which the point-curvature variance still
+    /// compares aggregates (fQ, from level 2), or `all`. Default all.
+    #[arg(long, value_name = "M|all", value_parser = parse_level_or_all)]
+    pub variance_until: Option<usize>,
+    /// With --multiscale aggregate: first level at which aggregates are compared by their own
+    /// normal-spread curvature (fK) and surface variation (fr). Default 3.
+    #[arg(long, value_name = "M")]
+    pub shape_from: Option<usize>,
+    /// With --multiscale aggregate: sensitivity ρ_K of fK to the aggregates' normal-spread
+    /// curvature difference, relative to the level's mean. Default 1.
+    #[arg(long, value_name = "RHO", allow_negative_numbers = true)]
+    pub rho_k: Option<f64>,
+    /// With --multiscale aggregate: sensitivity ν_r of fr to the aggregates' surface variation
+    /// difference (0 turns fr off). Default 10.
+    #[arg(long, value_name = "NU", allow_negative_numbers = true)]
+    pub nu_r: Option<f64>,
     /// For piecewise-planar scenes (buildings, rooms, CAD): also compare neighbouring aggregates'
     /// mean normals and how planar their union is (ALGORITHM.md §3.4), from level 2, so facets
     /// split along their edges. Curvature alone does not split planes.
@@ -305,9 +326,34 @@ pub struct HierarchyArgs {
     /// Also write these levels' partitions as level_<m> properties, e.g. 6,7,9.
     #[arg(long, value_delimiter = ',', value_name = "LIST")]
     pub levels: Vec<usize>,
-    /// Level whose aggregates label the points no part claims (default: the top level).
+    /// How points no part claims are labelled: connected (each connected piece of what is left
+    /// once the parts are cut out is one segment; pieces smaller than --s1 join their
+    /// neighbour) or aggregates (their aggregate at --partition-level).
+    #[arg(long, value_enum, default_value_t = RestArg::Connected)]
+    pub rest: RestArg,
+    /// With --rest aggregates: the level whose aggregates label the points no part claims
+    /// (default: the top level).
     #[arg(long, value_name = "M")]
     pub partition_level: Option<usize>,
+}
+
+/// A level index, or `all` (every level: `usize::MAX`).
+fn parse_level_or_all(s: &str) -> Result<usize, String> {
+    if s == "all" {
+        Ok(usize::MAX)
+    } else {
+        s.parse()
+            .map_err(|_| format!("`{s}` is neither a level number nor `all`"))
+    }
+}
+
+/// Labels of the points no part claims.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RestArg {
+    /// Connected pieces of the rest of the surface.
+    Connected,
+    /// Aggregates of one level of the hierarchy.
+    Aggregates,
 }
 
 /// Detection rules.
@@ -326,7 +372,7 @@ pub enum DetectArg {
 pub enum MultiscaleArg {
     /// fG·fQ at every level (the paper's).
     Curvature,
-    /// fG·fQ on levels 1–2, then fK·fr (§3.5).
+    /// fG on levels 1–2, fQ at every level, fK·fr from level 3 (§3.5).
     Aggregate,
 }
 

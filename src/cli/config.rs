@@ -2,7 +2,7 @@
 
 use super::args::{
     DetectArg, FeaturesArgs, GeomK, GraphArg, MultiscaleArg, RelaxArg, RenderArgs, RescaleArg,
-    SegmentArgs, ViewArg,
+    RestArg, SegmentArgs, ViewArg,
 };
 use crate::error::{Error, Result};
 use crate::io;
@@ -160,7 +160,7 @@ fn check(name: &'static str, ok: bool, reason: impl FnOnce() -> String) -> Resul
 /// Any parameter outside its range (negative α, s1 ≥ s2, δ1 outside (0, 0.5), ...), with which
 /// and why.
 pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
-    use crate::aggregate::stats::Rescale;
+    use crate::aggregate::stats::{Rescale, ShapeFactors};
     use crate::extract::{detect, refine};
     let features = features(&args.base)?;
     let h = &args.hierarchy;
@@ -211,19 +211,52 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
         format!("{} must be > 0", h.max_contrast)
     })?;
     let mut factors = match h.multiscale {
-        MultiscaleArg::Curvature => match Rescale::default_factors(h.rho, h.varsigma) {
-            Rescale::Normalized(f) => f,
-            _ => unreachable!("default_factors is normalised"),
-        },
-        MultiscaleArg::Aggregate => Rescale::aggregate_shape_factors(h.rho, h.varsigma),
+        MultiscaleArg::Curvature => Rescale::curvature_factors(h.rho, h.varsigma),
+        MultiscaleArg::Aggregate => {
+            let d = ShapeFactors::default();
+            let shape = ShapeFactors {
+                curvature_until: h.curvature_until.unwrap_or(d.curvature_until),
+                variance_until: h.variance_until.unwrap_or(d.variance_until),
+                from_level: h.shape_from.unwrap_or(d.from_level),
+                rho_k: h.rho_k.unwrap_or(d.rho_k),
+                nu_r: h.nu_r.unwrap_or(d.nu_r),
+            };
+            check("--rho-k", finite_nonneg(shape.rho_k), || {
+                format!("{} must be ≥ 0", shape.rho_k)
+            })?;
+            check("--nu-r", finite_nonneg(shape.nu_r), || {
+                format!("{} must be ≥ 0", shape.nu_r)
+            })?;
+            check("--shape-from", shape.from_level >= 1, || {
+                "must be ≥ 1: level 0 is the points themselves".into()
+            })?;
+            Rescale::aggregate_shape_factors(h.rho, h.varsigma, &shape)
+        }
     };
+    if h.multiscale != MultiscaleArg::Aggregate {
+        let set = [
+            ("--curvature-until", h.curvature_until.is_some()),
+            ("--variance-until", h.variance_until.is_some()),
+            ("--shape-from", h.shape_from.is_some()),
+            ("--rho-k", h.rho_k.is_some()),
+            ("--nu-r", h.nu_r.is_some()),
+        ];
+        if let Some((name, _)) = set.iter().find(|s| s.1) {
+            return Err(Error::Parameter {
+                name,
+                reason: "applies to --multiscale aggregate only".into(),
+            });
+        }
+    }
     if h.planar {
         // fN and fR on top of whichever statistics were chosen.
-        factors.extend(
-            Rescale::planar_factors(h.rho, h.varsigma)
-                .into_iter()
-                .skip(2),
-        );
+        factors.extend(Rescale::planar_factors());
+    }
+    if h.partition_level.is_some() && h.rest != RestArg::Aggregates {
+        return Err(Error::Parameter {
+            name: "--partition-level",
+            reason: "applies to --rest aggregates only".into(),
+        });
     }
     if h.planar && h.rescale == RescaleArg::None {
         return Err(Error::Parameter {
@@ -269,6 +302,10 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
                 RelaxArg::Swa => refine::Relax::SwaRelax,
             },
             ..Default::default()
+        },
+        rest: match h.rest {
+            RestArg::Connected => crate::extract::partition::Rest::Connected,
+            RestArg::Aggregates => crate::extract::partition::Rest::Aggregates,
         },
         partition_level: h.partition_level,
         output_levels: h.levels.clone(),

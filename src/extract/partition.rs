@@ -42,18 +42,36 @@ pub fn feature_of(n: usize, features: &[Feature], delta2: f64) -> Vec<i32> {
     best.into_iter().map(|b| b.2).collect()
 }
 
-/// `label` per fine node: a partition. Features in order of increasing Γᶜ (then id) claim their
-/// unclaimed mask nodes; nodes no feature claims take their top-level aggregate (`fallback`).
-/// Ids are dense, ordered by decreasing segment size (ties: by the segment's smallest node).
-pub fn labels(n: usize, features: &[Feature], delta2: f64, fallback: &[u32]) -> Vec<i32> {
-    // Provisional ids: features 0..F, then F + top-level aggregate.
+/// How the points no feature claims are labelled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rest {
+    /// By their aggregate at the partition level (the top level unless set).
+    Aggregates,
+    /// By connected pieces of the fine graph once the features are cut out; pieces smaller than
+    /// the smallest part (s1) join the neighbouring segment they share the most edges with.
+    #[default]
+    Connected,
+}
+
+/// Provisional label per node: features in order of increasing Γᶜ (then id) claim their
+/// unclaimed mask nodes (u > δ2) and get their rank; `u64::MAX` where no feature claims a node.
+fn claims(n: usize, features: &[Feature], delta2: f64) -> (Vec<u64>, u64) {
     let mut order: Vec<&Feature> = features.iter().collect();
-    order.sort_by(|a, b| {
-        a.saliency
-            .contrast
-            .total_cmp(&b.saliency.contrast)
-            .then(a.id.cmp(&b.id))
-    });
+    if std::env::var_os("HAGG_CLAIM").is_some() {
+        order.sort_by(|a, b| {
+            a.mask_fraction
+                .total_cmp(&b.mask_fraction)
+                .then(a.id.cmp(&b.id))
+        });
+    } else {
+        order.sort_by(|a, b| {
+            a.saliency
+                .contrast
+                .total_cmp(&b.saliency.contrast)
+                .then(a.id.cmp(&b.id))
+        });
+    }
     let mut provisional = vec![u64::MAX; n];
     for (rank, f) in order.iter().enumerate() {
         for &(i, u) in &f.indicator {
@@ -62,13 +80,11 @@ pub fn labels(n: usize, features: &[Feature], delta2: f64, fallback: &[u32]) -> 
             }
         }
     }
-    let f = order.len() as u64;
-    for i in 0..n {
-        if provisional[i] == u64::MAX {
-            provisional[i] = f + fallback[i] as u64;
-        }
-    }
-    // Densify by decreasing size.
+    (provisional, order.len() as u64)
+}
+
+/// Dense ids 0.. ordered by decreasing segment size (ties: by the segment's smallest node).
+fn densify(provisional: Vec<u64>) -> Vec<i32> {
     let mut stats: std::collections::BTreeMap<u64, (usize, usize)> =
         std::collections::BTreeMap::new();
     for (i, &p) in provisional.iter().enumerate() {
@@ -86,4 +102,206 @@ pub fn labels(n: usize, features: &[Feature], delta2: f64, fallback: &[u32]) -> 
         .map(|(d, r)| (r.0, d as i32))
         .collect();
     provisional.into_iter().map(|p| dense[&p]).collect()
+}
+
+/// `label` per fine node: a partition. Features in order of increasing Γᶜ (then id) claim their
+/// unclaimed mask nodes; nodes no feature claims take their aggregate at the partition level
+/// (`fallback`, [`Rest::Aggregates`]). Ids are dense, ordered by decreasing segment size (ties:
+/// by the segment's smallest node).
+pub fn labels(n: usize, features: &[Feature], delta2: f64, fallback: &[u32]) -> Vec<i32> {
+    let (mut provisional, f) = claims(n, features, delta2);
+    for (p, &a) in provisional.iter_mut().zip(fallback) {
+        if *p == u64::MAX {
+            *p = f + a as u64;
+        }
+    }
+    densify(provisional)
+}
+
+/// `label` per fine node with [`Rest::Connected`]: features claim their masks as in [`labels`];
+/// the nodes left are split into the connected pieces of the fine graph (`offsets`, `cols`:
+/// symmetric CSR) among them, and a piece of area below `min_area` joins the neighbouring
+/// segment (feature or piece) it shares the most edges with (ties: the earlier one), unless it
+/// touches none.
+///
+/// A feature cut out of a surface leaves the rest as one piece, where the top level's two or
+/// three aggregates cut it wherever the coarsest merges happened to fall.
+///
+/// Complexity: O(N + E) (union-find with path halving, then one pass over the pieces' edges);
+/// sequential, so the same for any thread count.
+pub fn labels_connected(
+    features: &[Feature],
+    delta2: f64,
+    (offsets, cols): (&[usize], &[u32]),
+    area: impl Fn(usize) -> f64,
+    min_area: f64,
+) -> Vec<i32> {
+    let n = offsets.len() - 1;
+    let (mut provisional, f) = claims(n, features, delta2);
+    // Union-find over unclaimed nodes; the root is always the piece's smallest node.
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn find(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            let g = parent[parent[x as usize] as usize];
+            parent[x as usize] = g;
+            x = g;
+        }
+        x
+    }
+    for i in 0..n {
+        if provisional[i] != u64::MAX {
+            continue;
+        }
+        for &j in &cols[offsets[i]..offsets[i + 1]] {
+            if (j as usize) > i && provisional[j as usize] == u64::MAX {
+                let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j));
+                if a != b {
+                    parent[a.max(b) as usize] = a.min(b);
+                }
+            }
+        }
+    }
+    let mut piece_area = vec![0.0f64; n];
+    for i in 0..n {
+        if provisional[i] == u64::MAX {
+            let r = find(&mut parent, i as u32);
+            parent[i] = r;
+            piece_area[r as usize] += area(i);
+        }
+    }
+    for i in 0..n {
+        if provisional[i] == u64::MAX {
+            provisional[i] = f + parent[i] as u64;
+        }
+    }
+    // Small pieces: (piece, neighbouring segment) per boundary edge, counted.
+    let small =
+        |i: usize| provisional[i] >= f && piece_area[(provisional[i] - f) as usize] < min_area;
+    let mut contacts: Vec<(u64, u64)> = Vec::new();
+    for i in 0..n {
+        if !small(i) {
+            continue;
+        }
+        for &j in &cols[offsets[i]..offsets[i + 1]] {
+            let pj = provisional[j as usize];
+            if pj != provisional[i] {
+                contacts.push((provisional[i], pj));
+            }
+        }
+    }
+    contacts.sort_unstable();
+    // Each small piece's most-shared neighbour (segments ascend within a piece, so on equal
+    // counts the earlier segment stays).
+    let mut target: std::collections::HashMap<u64, u64> = std::collections::HashMap::new();
+    let mut e = 0;
+    while e < contacts.len() {
+        let piece = contacts[e].0;
+        let mut best = (0usize, u64::MAX);
+        while e < contacts.len() && contacts[e].0 == piece {
+            let seg = contacts[e].1;
+            let mut run = 0;
+            while e < contacts.len() && contacts[e] == (piece, seg) {
+                run += 1;
+                e += 1;
+            }
+            if run > best.0 {
+                best = (run, seg);
+            }
+        }
+        target.insert(piece, best.1);
+    }
+    // A small piece joining another small piece follows it on (a cycle stops where it closes).
+    let resolve = |p: u64| -> u64 {
+        let mut t = p;
+        for _ in 0..target.len() {
+            match target.get(&t) {
+                Some(&next) if next != p => t = next,
+                _ => break,
+            }
+        }
+        t
+    };
+    let resolved: std::collections::HashMap<u64, u64> =
+        target.keys().map(|&p| (p, resolve(p))).collect();
+    for p in provisional.iter_mut() {
+        if let Some(&t) = resolved.get(p) {
+            *p = t;
+        }
+    }
+    densify(provisional)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A feature claiming `nodes` fully.
+    fn feature(id: usize, nodes: &[u32]) -> Feature {
+        Feature {
+            id,
+            level: 1,
+            node: 0,
+            saliency: Saliency {
+                gamma: 0.0,
+                contrast: id as f64,
+            },
+            area_fraction: 0.1,
+            mask_fraction: 0.1,
+            indicator: nodes.iter().map(|&i| (i, 1.0)).collect(),
+        }
+    }
+
+    /// Symmetric CSR of an undirected edge list.
+    fn csr(n: usize, edges: &[(u32, u32)]) -> (Vec<usize>, Vec<u32>) {
+        let mut rows = vec![Vec::new(); n];
+        for &(a, b) in edges {
+            rows[a as usize].push(b);
+            rows[b as usize].push(a);
+        }
+        let mut offsets = vec![0];
+        let mut cols = Vec::new();
+        for mut r in rows {
+            r.sort_unstable();
+            cols.extend(r);
+            offsets.push(cols.len());
+        }
+        (offsets, cols)
+    }
+
+    fn path(n: u32) -> Vec<(u32, u32)> {
+        (0..n - 1).map(|i| (i, i + 1)).collect()
+    }
+
+    #[test]
+    fn a_feature_cut_out_of_a_path_leaves_two_pieces() {
+        let (o, c) = csr(10, &path(10));
+        let l = labels_connected(&[feature(0, &[4, 5])], 0.85, (&o, &c), |_| 1.0, 2.0);
+        // Pieces {0..3} and {6..9} (4 nodes each), the feature {4, 5}.
+        assert_eq!(l, vec![0, 0, 0, 0, 2, 2, 1, 1, 1, 1]);
+    }
+
+    #[test]
+    fn small_pieces_join_their_neighbour() {
+        let (o, c) = csr(10, &path(10));
+        // Both pieces (area 4) are below the smallest part (5): they join the feature.
+        let l = labels_connected(&[feature(0, &[4, 5])], 0.85, (&o, &c), |_| 1.0, 5.0);
+        assert_eq!(l, vec![0; 10]);
+        // A lone node between two features joins the one it shares more edges with.
+        let mut edges = path(7);
+        edges.push((3, 5));
+        let (o, c) = csr(7, &edges);
+        let f = [feature(0, &[0, 1, 2]), feature(1, &[4, 5, 6])];
+        let l = labels_connected(&f, 0.85, (&o, &c), |_| 1.0, 2.0);
+        assert_eq!(l[3], l[4], "{l:?}");
+        assert_ne!(l[3], l[2], "{l:?}");
+    }
+
+    #[test]
+    fn with_no_feature_each_component_is_a_segment() {
+        let mut edges = path(4);
+        edges.extend([(4, 5), (5, 6)]);
+        let (o, c) = csr(7, &edges);
+        let l = labels_connected(&[], 0.85, (&o, &c), |_| 1.0, 1.0);
+        assert_eq!(l, vec![0, 0, 0, 0, 1, 1, 1]);
+    }
 }
