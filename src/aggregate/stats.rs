@@ -332,6 +332,12 @@ pub enum Rescale {
 impl Rescale {
     /// The default: [`Rescale::aggregate_shape_factors`] with [`ShapeFactors::default`],
     /// normalised.
+    ///
+    /// Deviation from ALGORITHM.md §9, which makes the paper's fG·fQ at every level the default
+    /// ([`Rescale::curvature_factors`]): point-curvature statistics converge as noise grows, and
+    /// on the issue-4 sweep (24 cells of sizes 25k–1M, noise 0.05–0.3%, falloff 1 and 10) they
+    /// average ARI 0.16 where these average 0.57 (0.63 with connected rest pieces in `label`);
+    /// the §10 tests hold with both (README, ARCHITECTURE.md).
     pub fn default_factors(rho: f64, varsigma: f64) -> Rescale {
         Rescale::Normalized(Rescale::aggregate_shape_factors(
             rho,
