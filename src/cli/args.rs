@@ -265,9 +265,10 @@ pub struct HierarchyArgs {
     /// s1: smallest part, as a fraction of the whole surface.
     #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     pub s1: f64,
-    /// s2: largest part, as a fraction of the whole surface (raise it to let a dominant part
-    /// count, e.g. 0.8).
-    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    /// s2: largest part, as a fraction of the whole surface (the paper's 0.5; raise it to let a
+    /// dominant part count, e.g. 0.8). Larger regions are labelled as what is left once the
+    /// parts are cut out.
+    #[arg(long, default_value_t = 0.3, allow_negative_numbers = true)]
     pub s2: f64,
     /// δ1 ∈ (0, 0.5): boundary snapping band; values below δ1 snap to 0, above 1 − δ1 to 1.
     #[arg(long, default_value_t = 0.15, allow_negative_numbers = true)]

@@ -62,11 +62,16 @@ pub struct DetectParams {
     pub rule: Rule,
     /// s1: smallest area fraction of a feature (paper 0.01).
     pub min_area: f64,
-    /// s2: largest area fraction (paper 0.5).
+    /// s2: largest area fraction (paper 0.5; hagg 0.3, see [`DetectParams::default`]).
     pub max_area: f64,
 }
 
 impl Default for DetectParams {
+    /// ALGORITHM.md §9's, but s2 = 0.3 where the paper has 0.5: with `label`'s rest in connected
+    /// pieces a part larger than 30% of the surface is what is left once the smaller ones are cut
+    /// out, while at 0.5 a third of a uniform ground or slab, cut where the coarsest merges fell,
+    /// passes as a salient part (its boundary is small for its area). Measured: sweep mean ARI
+    /// 0.628 → 0.646, held-out layouts 3–5 at 100k 0.36 / 0.81 / 0.43 → 0.82 / 0.81 / 0.43.
     fn default() -> Self {
         DetectParams {
             rule: Rule::Both {
@@ -74,7 +79,7 @@ impl Default for DetectParams {
                 contrast: 0.30,
             },
             min_area: 0.01,
-            max_area: 0.5,
+            max_area: 0.3,
         }
     }
 }
