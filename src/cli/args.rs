@@ -290,7 +290,7 @@ pub struct HierarchyArgs {
     #[arg(long, value_enum, default_value_t = RescaleArg::Normalized)]
     pub rescale: RescaleArg,
     /// Which statistics rescale coarse couplings: aggregate (ALGORITHM.md §3.5: the points'
-    /// mean curvature on levels 1–2 and their curvature variance, then from level 3 each
+    /// mean curvature on levels 1–2 and their curvature variance from level 2 on, then from level 3 each
     /// aggregate's own normal-spread curvature and surface variation, which point noise does not
     /// reach) or curvature (the paper's: mean and variance of point curvature, fG·fQ, at every
     /// level; it stops separating parts as noise or density grows).
@@ -318,7 +318,7 @@ pub struct HierarchyArgs {
     pub nu_r: Option<f64>,
     /// For piecewise-planar scenes (buildings, rooms, CAD): also compare neighbouring aggregates'
     /// mean normals and how planar their union is (ALGORITHM.md §3.4), from level 2, so facets
-    /// split along their edges. Curvature alone does not split planes.
+    /// split along their edges. The paper's curvature statistics alone do not split planes.
     #[arg(long)]
     pub planar: bool,
     /// Boundary relaxation: paper (snap by the neighbours' average) or swa (assign it).
