@@ -58,20 +58,14 @@ pub enum Rest {
 /// unclaimed mask nodes (u > δ2) and get their rank; `u64::MAX` where no feature claims a node.
 fn claims(n: usize, features: &[Feature], delta2: f64) -> (Vec<u64>, u64) {
     let mut order: Vec<&Feature> = features.iter().collect();
-    if std::env::var_os("HAGG_CLAIM").is_some() {
-        order.sort_by(|a, b| {
-            a.mask_fraction
-                .total_cmp(&b.mask_fraction)
-                .then(a.id.cmp(&b.id))
-        });
-    } else {
-        order.sort_by(|a, b| {
-            a.saliency
-                .contrast
-                .total_cmp(&b.saliency.contrast)
-                .then(a.id.cmp(&b.id))
-        });
-    }
+    // Smallest mask first instead let a detached table's legs win over the table, but cut its
+    // top: no change on the sweep (mean ARI 0.627 against 0.628), so the paper's order stays.
+    order.sort_by(|a, b| {
+        a.saliency
+            .contrast
+            .total_cmp(&b.saliency.contrast)
+            .then(a.id.cmp(&b.id))
+    });
     let mut provisional = vec![u64::MAX; n];
     for (rank, f) in order.iter().enumerate() {
         for &(i, u) in &f.indicator {
