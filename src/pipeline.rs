@@ -650,6 +650,7 @@ pub fn segment(
         });
     }
     drop(interp_t);
+    laps.lap("detect+refine");
     // `label` with connected rest pieces reads the fine graph, the couplings' last use; the
     // other outputs need P only.
     let connected_label = (config.rest == partition::Rest::Connected).then(|| {
@@ -667,7 +668,6 @@ pub fn segment(
     if features.geometry.normals.is_empty() {
         features.geometry.normals = std::mem::take(&mut pyramid.levels[0].fine_normals);
     }
-    laps.lap("detect+refine");
     let n = features.xyz.len();
     let m = config
         .partition_level
