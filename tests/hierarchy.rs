@@ -543,3 +543,49 @@ fn aggregate_moments_are_the_same_for_any_thread_count() {
         .collect();
     assert!(outputs[1] == outputs[0] && outputs[2] == outputs[0]);
 }
+
+#[test]
+fn aggregate_moments_from_level_0_match_gathering_level_by_level() {
+    // The first level a factor reads them from composes P¹⋯ once and adds every point's moments
+    // through P⁰ and it; gathering them through each P in turn adds the same terms in another
+    // order, so the two agree to rounding.
+    use hagg::aggregate::stats;
+    let (p, _) = pyramid(20_000, Rescale::default_factors(1.0, 1.0), 64.0);
+    let s = (1..=p.top())
+        .find(|&s| p.levels[s].planar.is_some())
+        .expect("the default statistics carry aggregate moments");
+    assert!(
+        s >= 3,
+        "composed over at least two levels above level 0 (first at {s})"
+    );
+    let mut below = p.levels[1].clone();
+    below.planar = Some(stats::planar_from_fine(
+        &p.levels[0],
+        &[&p.interp[0]],
+        p.levels[1].len(),
+    ));
+    for m in 2..=s {
+        let mut next = p.levels[m].clone();
+        next.planar = stats::coarse_planar(&below, &p.interp[m - 1], p.levels[m].len());
+        below = next;
+    }
+    let (a, b) = (
+        below.planar.as_ref().unwrap(),
+        p.levels[s].planar.as_ref().unwrap(),
+    );
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * (1.0 + x.abs().max(y.abs()));
+    for k in 0..p.levels[s].len() {
+        assert!(
+            a.t[k].iter().zip(&b.t[k]).all(|(&x, &y)| close(x, y)),
+            "T of node {k}"
+        );
+        assert!(
+            a.x1[k].iter().zip(&b.x1[k]).all(|(&x, &y)| close(x, y)),
+            "X1 of node {k}"
+        );
+        assert!(
+            a.x2[k].iter().zip(&b.x2[k]).all(|(&x, &y)| close(x, y)),
+            "X2 of node {k}"
+        );
+    }
+}

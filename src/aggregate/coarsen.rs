@@ -104,12 +104,16 @@ pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -
                 // A non-seed always has a seed neighbour (its coupling to seeds is ≥ θ·degree).
                 let max = entries.iter().map(|e| e.1).fold(0.0f64, f64::max);
                 entries.retain(|e| e.1 >= params.truncate_relative * max);
-                if entries.len() > params.truncate_max {
-                    // Largest first, ties by coarse index (deterministic).
-                    entries.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-                    entries.truncate(params.truncate_max.max(1));
+                let m = params.truncate_max.max(1);
+                if entries.len() > m {
+                    // The m largest, ties by coarse index: a total order, so selecting them
+                    // (O(r)) keeps the same set a full sort would.
+                    entries.select_nth_unstable_by(m - 1, |a, b| {
+                        b.1.total_cmp(&a.1).then(a.0.cmp(&b.0))
+                    });
+                    entries.truncate(m);
                 }
-                entries.sort_by_key(|e| e.0);
+                entries.sort_unstable_by_key(|e| e.0);
                 let total: f64 = entries.iter().map(|e| e.1).sum();
                 for &(c, w) in &entries {
                     cols.push(c);

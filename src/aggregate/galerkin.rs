@@ -38,22 +38,30 @@ struct ChunkRows {
 /// One worker's reusable buffers.
 #[derive(Default)]
 struct Scratch {
-    /// Interleaved accumulators [coupling, count] per coarse node; all zero between rows.
-    acc: Vec<[f64; 2]>,
+    /// Coarse node → its place in the row being accumulated (`u32::MAX` when absent); all
+    /// unset between rows. 4 bytes a coarse node, so it stays in cache where a dense array of
+    /// accumulators (16 bytes a node) did not.
+    pos: Vec<u32>,
     /// Fine node → its A row in this chunk (`u32::MAX` when none); all unset between chunks.
     slot_of: Vec<u32>,
-    touched: Vec<u32>,
     a_cols: Vec<u32>,
     a_w: Vec<f64>,
     a_c: Vec<f64>,
     a_lens: Vec<usize>,
     children: Vec<u32>,
+    /// The row being accumulated (an A row, or row k of PᵀA): columns in first-touch order and
+    /// their two sums.
+    row_cols: Vec<u32>,
+    row_w: Vec<f64>,
+    row_c: Vec<f64>,
+    /// The row's entries in column order.
+    order: Vec<u32>,
 }
 
 impl Scratch {
     fn prepare(&mut self, coarse: usize, fine: usize) {
-        if self.acc.len() != coarse {
-            self.acc = vec![[0.0; 2]; coarse];
+        if self.pos.len() != coarse {
+            self.pos = vec![u32::MAX; coarse];
         }
         if self.slot_of.len() != fine {
             self.slot_of = vec![u32::MAX; fine];
@@ -81,7 +89,7 @@ impl Scratch {
 ///
 /// # Memory
 /// The output once (cols u32, coupling f64, count f32: 16 B per entry), plus per thread one
-/// dense array over the coarse nodes, one over the fine nodes and one chunk's rows.
+/// array over the coarse nodes, one over the fine nodes (4 B a node each) and one chunk's rows.
 pub fn galerkin(level: &Level, p: &SparseRows, pt: SparseRows, coarse: usize) -> CoarseGraph {
     let fine = level.len();
     let threads = rayon::current_num_threads().max(1);
@@ -129,7 +137,52 @@ pub fn galerkin(level: &Level, p: &SparseRows, pt: SparseRows, coarse: usize) ->
     expand_symmetric(coarse, up)
 }
 
+/// Adds the `terms` (a coupling and a count per entry) of a sparse row, for the entries whose
+/// column l is ≥ `floor`, to the short list (`cols`, `sw`, `sc`) of length `len`, where
+/// `pos` maps a column to its place (`u32::MAX` when absent). Every sum adds its terms in the
+/// order they arrive: the same bits as a dense accumulator. The slices are plain locals so the
+/// loop keeps its pointers in registers.
+///
+/// Branch-free: the first-touch test and the column filter are data-dependent and unpredictable,
+/// so both select an index instead of a path (1.07 → 0.95 s of level 1 at 1M points, with the
+/// short list instead of a dense array). A new column takes slot `len`, a seen one its own, a
+/// filtered one the spare slot at the end of `cols` (zeroed after the row), so `cols` must hold
+/// one more entry than the row can have distinct columns.
+#[inline(always)]
+fn scatter(
+    row_cols: &[u32],
+    terms: impl Iterator<Item = (f64, f64)>,
+    floor: usize,
+    pos: &mut [u32],
+    (cols, sw, sc): (&mut [u32], &mut [f64], &mut [f64]),
+    len: &mut usize,
+) {
+    let spare = cols.len() - 1;
+    for (&l, (tw, tc)) in row_cols.iter().zip(terms) {
+        let keep = l as usize >= floor;
+        let q = pos[l as usize];
+        let new = q == u32::MAX;
+        let at = if !keep {
+            spare
+        } else if new {
+            *len
+        } else {
+            q as usize
+        };
+        cols[at] = l;
+        sw[at] += tw;
+        sc[at] += tc;
+        pos[l as usize] = if keep { at as u32 } else { u32::MAX };
+        *len += (keep && new) as usize;
+    }
+}
+
 /// Step 1 and step 2 for coarse rows `first..end`.
+///
+/// Each entry is accumulated in a short list in the order its contributions arrive (`pos` maps a
+/// column to its place), so every sum adds the same terms in the same order as a dense
+/// accumulator would: A rows stay unsorted (step 2 only filters them), and only the output rows
+/// are sorted.
 fn chunk_products<V: Copy + Into<f64>>(
     level: &Level,
     w: &SparseRows<V>,
@@ -144,15 +197,19 @@ fn chunk_products<V: Copy + Into<f64>>(
         EntryCounts::Dropped => panic!("galerkin: the fine level's counts were dropped"),
     };
     let Scratch {
-        acc,
+        pos,
         slot_of,
-        touched,
         a_cols,
         a_w,
         a_c,
         a_lens,
         children,
+        row_cols,
+        row_w,
+        row_c,
+        order,
     } = scratch;
+    let p_len = |j: usize| p.offsets[j + 1] - p.offsets[j];
     // Step 1: A_i = Σ_j w̃_ij P_j (W̃ = W plus the internal diagonal) for every child i of the
     // chunk's rows, keeping only columns l ≥ first: rows k ≥ first need l ≥ k only.
     for k in first..end {
@@ -163,86 +220,109 @@ fn chunk_products<V: Copy + Into<f64>>(
             }
             slot_of[i] = a_lens.len() as u32;
             children.push(i as u32);
-            touched.clear();
-            let mut add = |j: usize, wij: f64, cij: f64| {
-                let (s, e) = (p.offsets[j], p.offsets[j + 1]);
-                for (&l, &p_jl) in p.cols[s..e].iter().zip(&p.vals[s..e]) {
-                    let l = l as usize;
-                    if l < first {
-                        continue;
-                    }
-                    let slot = &mut acc[l];
-                    // All contributions are positive: a zero slot has not been touched.
-                    if slot[0] == 0.0 && slot[1] == 0.0 {
-                        touched.push(l as u32);
-                    }
-                    slot[0] += wij * p_jl;
-                    slot[1] += cij * p_jl;
-                }
-            };
+            let (s, e) = (w.offsets[i], w.offsets[i + 1]);
+            // At most this many distinct columns, plus the spare slot.
+            let bound = 1
+                + p_len(i)
+                + w.cols[s..e]
+                    .iter()
+                    .map(|&j| p_len(j as usize))
+                    .sum::<usize>();
+            if row_cols.len() < bound {
+                row_cols.resize(bound, 0);
+                row_w.resize(bound, 0.0);
+                row_c.resize(bound, 0.0);
+            }
+            let mut len = 0;
+            let buf = (&mut row_cols[..], &mut row_w[..], &mut row_c[..]);
             let (wi, ci) = (level.internal_at(i), level.count_internal_at(i));
             if wi > 0.0 || ci > 0.0 {
-                add(i, wi, ci);
+                let (pc, pv) = p.row(i);
+                let b = (&mut *buf.0, &mut *buf.1, &mut *buf.2);
+                let terms = pv.iter().map(|&x| (wi * x, ci * x));
+                scatter(pc, terms, first, pos, b, &mut len);
             }
-            let (s, e) = (w.offsets[i], w.offsets[i + 1]);
             for x in s..e {
                 let cnt = counts.map_or(1.0, |c| c[x] as f64);
-                add(w.cols[x] as usize, w.vals[x].into(), cnt);
+                let (pc, pv) = p.row(w.cols[x] as usize);
+                let wij: f64 = w.vals[x].into();
+                let b = (&mut *buf.0, &mut *buf.1, &mut *buf.2);
+                let terms = pv.iter().map(|&x| (wij * x, cnt * x));
+                scatter(pc, terms, first, pos, b, &mut len);
             }
-            touched.sort_unstable();
-            for &l in touched.iter() {
-                let [sw, sc] = acc[l as usize];
-                a_cols.push(l);
-                a_w.push(sw);
-                a_c.push(sc);
-                acc[l as usize] = [0.0, 0.0];
+            for &l in &row_cols[..len] {
+                pos[l as usize] = u32::MAX;
             }
+            a_cols.extend_from_slice(&row_cols[..len]);
+            a_w.extend_from_slice(&row_w[..len]);
+            a_c.extend_from_slice(&row_c[..len]);
             a_lens.push(a_cols.len());
+            clear_sums(row_w, row_c, len);
         }
     }
+    let a_row = |r: usize| (if r == 0 { 0 } else { a_lens[r - 1] }, a_lens[r]);
     // Step 2: row k of PᵀA, diagonal and upper triangle.
     let mut out = ChunkRows::default();
     for k in first..end {
-        touched.clear();
         let (kids, pk) = pt.row(k);
-        for (&i, &p_ik) in kids.iter().zip(pk) {
-            let r = slot_of[i as usize] as usize;
-            let (s, e) = (if r == 0 { 0 } else { a_lens[r - 1] }, a_lens[r]);
-            // A rows are sorted: skip the columns below k (the lower triangle) at once.
-            let s = s + a_cols[s..e].partition_point(|&l| (l as usize) < k);
-            for ((&l, &aw), &ac) in a_cols[s..e].iter().zip(&a_w[s..e]).zip(&a_c[s..e]) {
-                let l = l as usize;
-                let slot = &mut acc[l];
-                if slot[0] == 0.0 && slot[1] == 0.0 {
-                    touched.push(l as u32);
-                }
-                slot[0] += p_ik * aw;
-                slot[1] += p_ik * ac;
-            }
+        let bound: usize = 1 + kids
+            .iter()
+            .map(|&i| {
+                let (s, e) = a_row(slot_of[i as usize] as usize);
+                e - s
+            })
+            .sum::<usize>();
+        if row_cols.len() < bound {
+            row_cols.resize(bound, 0);
+            row_w.resize(bound, 0.0);
+            row_c.resize(bound, 0.0);
         }
-        touched.sort_unstable();
+        let mut len = 0;
+        for (&i, &p_ik) in kids.iter().zip(pk) {
+            let (s, e) = a_row(slot_of[i as usize] as usize);
+            let buf = (&mut row_cols[..], &mut row_w[..], &mut row_c[..]);
+            let terms = a_w[s..e].iter().zip(&a_c[s..e]);
+            let terms = terms.map(|(&aw, &ac)| (p_ik * aw, p_ik * ac));
+            scatter(&a_cols[s..e], terms, k, pos, buf, &mut len);
+        }
+        for &l in &row_cols[..len] {
+            pos[l as usize] = u32::MAX;
+        }
+        order.clear();
+        order.extend(0..len as u32);
+        order.sort_unstable_by_key(|&e| row_cols[e as usize]);
         let (mut diag_w, mut diag_c) = (0.0, 0.0);
-        for &l in touched.iter() {
-            let l = l as usize;
-            let [sw, sc] = acc[l];
-            if l == k {
+        for &e in order.iter() {
+            let e = e as usize;
+            let (l, sw, sc) = (row_cols[e], row_w[e], row_c[e]);
+            if l as usize == k {
                 diag_w = sw;
                 diag_c = sc;
             } else {
-                out.cols.push(l as u32);
+                out.cols.push(l);
                 out.w.push(sw);
                 out.c.push(sc as f32);
             }
-            acc[l] = [0.0, 0.0];
         }
         out.lens.push(out.cols.len());
         out.diag_w.push(diag_w);
         out.diag_c.push(diag_c);
+        clear_sums(row_w, row_c, len);
     }
     for &i in children.iter() {
         slot_of[i as usize] = u32::MAX;
     }
     out
+}
+
+/// Zeroes the first `len` sums and the spare slot: the accumulators start every row at 0.
+fn clear_sums(w: &mut [f64], c: &mut [f64], len: usize) {
+    w[..len].fill(0.0);
+    c[..len].fill(0.0);
+    if let (Some(a), Some(b)) = (w.last_mut(), c.last_mut()) {
+        *a = 0.0;
+        *b = 0.0;
+    }
 }
 
 /// The full symmetric matrix from its strict upper triangle (rows ascending), in place: row k

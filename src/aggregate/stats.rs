@@ -168,35 +168,36 @@ fn accumulate(sum: &mut Sums, w: f64, m: &[f64; 15]) {
 /// so the large levels below the first factor that reads them need not carry them (at 1M points
 /// levels 1–2 would hold 66 MB of moments).
 ///
+/// The chain above level 0 is composed once, Q = P¹⋯P^{s−1} (rows over level-1 nodes, a third
+/// of level 0 and a few entries each); each point then adds its moments through P⁰ᵢ and the Q
+/// rows it reaches, term by term in a fixed order. Composing P⁰P¹⋯ per point instead (a merge
+/// per point and level) took 0.36 s at 1M points where this takes a fraction of it.
+///
 /// Four fixed parts of level 0 in parallel, summed in order: the same bits for any thread
-/// count. Complexity O(N · r · |chain|) for composed rows of r entries.
+/// count. Complexity O(nnz(Q) · |chain| + N · |P⁰ᵢ| · |Q_j|).
 pub fn planar_from_fine(fine: &Level, chain: &[&SparseRows], coarse: usize) -> Planar {
     const PARTS: usize = 4;
     let n = fine.len();
+    let q = compose(&chain[1..]);
     let per = n.div_ceil(PARTS).max(1);
     let parts: Vec<Vec<Sums>> = (0..PARTS)
         .into_par_iter()
         .map(|part| {
             let mut acc = vec![[0.0f64; 16]; coarse];
-            let mut row: Vec<(u32, f64)> = Vec::new();
-            let mut next: Vec<(u32, f64)> = Vec::new();
             for i in part * per..((part + 1) * per).min(n) {
-                row.clear();
-                let (c, v) = chain[0].row(i);
-                row.extend(c.iter().copied().zip(v.iter().copied()));
-                for p in &chain[1..] {
-                    next.clear();
-                    for &(j, w) in &row {
-                        let (c, v) = p.row(j as usize);
-                        next.extend(c.iter().zip(v).map(|(&c, &v)| (c, w * v)));
-                    }
-                    row.clear();
-                    super::level::merge_sparse_into(&mut next, &mut row);
-                }
                 let m = point_moments(fine, i);
                 let a = fine.area_at(i);
-                for &(k, q) in &row {
-                    accumulate(&mut acc[k as usize], q * a, &m);
+                let (js, ps) = chain[0].row(i);
+                for (&j, &p_ij) in js.iter().zip(ps) {
+                    match &q {
+                        None => accumulate(&mut acc[j as usize], p_ij * a, &m),
+                        Some(q) => {
+                            let (ks, qs) = q.row(j as usize);
+                            for (&k, &q_jk) in ks.iter().zip(qs) {
+                                accumulate(&mut acc[k as usize], p_ij * q_jk * a, &m);
+                            }
+                        }
+                    }
                 }
             }
             acc
@@ -211,6 +212,57 @@ pub fn planar_from_fine(fine: &Level, chain: &[&SparseRows], coarse: usize) -> P
         }
     }
     finish_planar(total)
+}
+
+/// The product of `chain` (P^1 ⋯ P^{s−1}), row by row (each row merged in a fixed order);
+/// `None` for an empty chain.
+fn compose(chain: &[&SparseRows]) -> Option<SparseRows> {
+    let (first, rest) = chain.split_first()?;
+    let n = first.rows();
+    let chunk = (n / (8 * rayon::current_num_threads().max(1))).max(1 << 10);
+    type Flat = (Vec<usize>, Vec<u32>, Vec<f64>);
+    let parts: Vec<Flat> = (0..n.div_ceil(chunk))
+        .into_par_iter()
+        .map(|c| {
+            let (mut ends, mut cols, mut vals) = (Vec::new(), Vec::new(), Vec::new());
+            let mut row: Vec<(u32, f64)> = Vec::new();
+            let mut next: Vec<(u32, f64)> = Vec::new();
+            for j in c * chunk..((c + 1) * chunk).min(n) {
+                row.clear();
+                let (cs, vs) = first.row(j);
+                row.extend(cs.iter().copied().zip(vs.iter().copied()));
+                for p in rest {
+                    next.clear();
+                    for &(l, w) in &row {
+                        let (cs, vs) = p.row(l as usize);
+                        next.extend(cs.iter().zip(vs).map(|(&c, &v)| (c, w * v)));
+                    }
+                    row.clear();
+                    super::level::merge_sparse_into(&mut next, &mut row);
+                }
+                for &(k, w) in &row {
+                    cols.push(k);
+                    vals.push(w);
+                }
+                ends.push(cols.len());
+            }
+            (ends, cols, vals)
+        })
+        .collect();
+    let mut offsets = Vec::with_capacity(n + 1);
+    offsets.push(0);
+    let (mut cols, mut vals) = (Vec::new(), Vec::new());
+    for (ends, c, v) in parts {
+        let base = cols.len();
+        offsets.extend(ends.iter().map(|e| base + e));
+        cols.extend_from_slice(&c);
+        vals.extend_from_slice(&v);
+    }
+    Some(SparseRows {
+        offsets,
+        cols,
+        vals,
+    })
 }
 
 /// The §3.4 moments of the coarse level from `fine`'s own (through P, in fine-node order);
