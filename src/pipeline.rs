@@ -519,6 +519,9 @@ pub struct SegmentConfig {
     pub similarity: crate::similarity::SimilarityParams,
     /// Coarsening and rescale.
     pub pyramid: crate::aggregate::PyramidConfig,
+    /// Whether salient aggregates stay seeds (by the detection rule below); overrides
+    /// `pyramid.coarsen.keep_salient`.
+    pub seeds: crate::aggregate::coarsen::SeedRule,
     /// Detection rule and area window.
     pub detect: crate::extract::detect::DetectParams,
     /// δ1, sweeps, relaxation rule.
@@ -588,6 +591,7 @@ pub fn segment(
     config: &SegmentConfig,
     progress: &dyn Progress,
 ) -> Segmentation {
+    use crate::aggregate::coarsen::SeedRule;
     use crate::aggregate::{fine_level, Pyramid};
     use crate::extract::{detect, partition, refine};
     let mut features = features(cloud, &config.features, progress);
@@ -604,16 +608,18 @@ pub fn segment(
         fine.fine_normals = std::mem::take(&mut features.geometry.normals);
     }
     laps.lap("similarity");
-    let mut pyramid = Pyramid::build_from(fine, &config.pyramid);
-    laps.lap("pyramid");
     // τ_Γ is calibrated for the 20-NN graph's degree; other graphs (meshes) get it rescaled.
     let detect_params = detect::DetectParams {
-        rule: config
-            .detect
-            .rule
-            .for_degree(pyramid.levels[0].mean_degree()),
+        rule: config.detect.rule.for_degree(fine.mean_degree()),
         ..config.detect
     };
+    let mut pyramid_config = config.pyramid.clone();
+    pyramid_config.coarsen.keep_salient = match config.seeds {
+        SeedRule::Coupling => None,
+        SeedRule::Salient => Some(detect_params.salient_seeds()),
+    };
+    let mut pyramid = Pyramid::build_from(fine, &pyramid_config);
+    laps.lap("pyramid");
     let candidates = detect::detect(&pyramid, &detect_params);
     let interp_t = pyramid.transposes(candidates.iter().map(|c| c.level).max().unwrap_or(0));
     let total = pyramid.levels[0].total_area();

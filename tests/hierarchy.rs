@@ -19,10 +19,21 @@ fn iou(mask: &[u32], order: &[u32], truth: &[i32], part: i32) -> f64 {
 /// Runs `segment` on a scene; returns the best refined IoU per part and the worst straddle (the
 /// smaller share of a feature's mask lying on either side of the junction).
 fn parts_found(parts: &[synthetic::Primitive], n: usize, s2: f64) -> (Vec<f64>, f64) {
+    parts_found_with(parts, n, s2, |_| {})
+}
+
+/// [`parts_found`] with the defaults changed by `tweak`.
+fn parts_found_with(
+    parts: &[synthetic::Primitive],
+    n: usize,
+    s2: f64,
+    tweak: impl Fn(&mut SegmentConfig),
+) -> (Vec<f64>, f64) {
     let scene = synthetic::scene(parts, n, 0.0, 3);
     let cloud = synthetic::to_cloud(&scene.sample, false);
     let mut config = SegmentConfig::default();
     config.detect.max_area = s2;
+    tweak(&mut config);
     let seg = segment(&cloud, &config, &NoProgress);
     let order = &seg.features.order;
     let best: Vec<f64> = (0..parts.len() as i32)
@@ -58,6 +69,42 @@ fn snowman_parts_separate() {
     // With the paper's s2 = 0.5 the small sphere is still found.
     let (best, _) = parts_found(&synthetic::snowman(), 40_000, 0.5);
     assert!(best[1] >= 0.9, "small sphere at s2 = 0.5: {best:?}");
+}
+
+#[test]
+fn salient_seeds_keep_the_snowman_apart_under_a_stronger_shape_factor() {
+    // With ρ_K = 2 the big sphere is three pieces at level 8 and the coupling test merges them
+    // with the small sphere in one step: the big sphere never is one aggregate. Kept as a seed,
+    // the small sphere leaves the big one to form (ALGORITHM.md §13 item 4).
+    use hagg::aggregate::coarsen::SeedRule;
+    use hagg::aggregate::stats::ShapeFactors;
+    let with = |seeds: SeedRule| {
+        move |c: &mut SegmentConfig| {
+            let shape = ShapeFactors {
+                rho_k: 2.0,
+                ..Default::default()
+            };
+            c.pyramid.rescale =
+                Rescale::Normalized(Rescale::aggregate_shape_factors(1.0, 1.0, &shape));
+            c.seeds = seeds;
+        }
+    };
+    let (coupling, _) =
+        parts_found_with(&synthetic::snowman(), 40_000, 0.8, with(SeedRule::Coupling));
+    assert!(
+        coupling[0] < 0.9,
+        "the big sphere, coupling seeds: {coupling:?}"
+    );
+    let (salient, straddle) =
+        parts_found_with(&synthetic::snowman(), 40_000, 0.8, with(SeedRule::Salient));
+    assert!(
+        salient.iter().all(|&b| b >= 0.9),
+        "salient seeds: {salient:?}"
+    );
+    assert!(
+        straddle <= 0.1,
+        "a feature straddles the junction: {straddle}"
+    );
 }
 
 #[test]

@@ -13,6 +13,68 @@ pub struct CoarsenParams {
     pub truncate_relative: f64,
     /// m_P: at most this many interpolation weights per row.
     pub truncate_max: usize,
+    /// Salient aggregates that stay seeds whatever their coupling to the seeds before them
+    /// (`None`: the coupling test alone, as the paper).
+    pub keep_salient: Option<SalientSeeds>,
+}
+
+/// Which nodes become seeds, as `segment` chooses (the pipeline turns [`SeedRule::Salient`] into
+/// [`SalientSeeds`] from the detection rule).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SeedRule {
+    /// The paper's coupling test alone (the default: salient seeds measured no better, see
+    /// [`SalientSeeds`]).
+    #[default]
+    Coupling,
+    /// Also every aggregate that detection would report as a part ([`SalientSeeds`]).
+    Salient,
+}
+
+/// Which aggregates become seeds for being salient (ALGORITHM.md §13 item 4): an aggregate that
+/// detection would report as a part (Γ < `gamma`, Γᶜ < `contrast`, area within
+/// [`min_area`, `max_area`] of the level's total) stays a node of the next level.
+///
+/// Without it, a part once formed is all coupled to the one aggregate around it, so the coupling
+/// test never makes it a seed, and the next level merges it with its surroundings: at the top of
+/// the pyramid the last step merges three or four nodes into one, and the complement of a small
+/// part never exists as an aggregate. On the snowman with `--rho-k 2` the big sphere was three
+/// pieces at level 8 and the last step merged them with the small sphere; kept apart, the small
+/// sphere leaves the big one to form at level 9.
+///
+/// Not the default, by measurement (issue-4 sweep, 24 cells × 3 scenes; mean ARI / mean worst /
+/// parts found, default 0.646 / 0.502 / 77, seed-2 scenes 0.648 / 0.507 / 75): alone 0.638 /
+/// 0.499 / 79; with `--rho-k 2`, which then passes the snowman, 0.668 / 0.539 / 87 and on seed-2
+/// scenes 0.653 / 0.508 / 88, but the held-out layouts 3–5 (100k) fall from 0.82 / 0.81 / 0.43 to
+/// 0.48 / 0.70 / 0.78 and the 8-part test's seed 1 from 0.66 to 0.46. Kept parts leave the
+/// surface around them in large pieces whose couplings the rescale has weakened level after
+/// level, and those pieces then pass detection (Γ ≈ 0.001 at level 9 for 28% of a uniform slab).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SalientSeeds {
+    /// Γ must be below this (+∞: no condition).
+    pub gamma: f64,
+    /// Γᶜ must be below this (+∞: no condition).
+    pub contrast: f64,
+    /// Smallest area, as a fraction of the level's total.
+    pub min_area: f64,
+    /// Largest area, as a fraction of the level's total.
+    pub max_area: f64,
+}
+
+impl SalientSeeds {
+    /// True when aggregate `k` of `level` (a coarse level: level 0 has no internal weights and
+    /// nothing is salient there) passes.
+    pub fn holds(&self, level: &Level, k: usize, total_area: f64) -> bool {
+        if level.internal.is_empty() {
+            return false;
+        }
+        let a = level.area_at(k) / total_area;
+        if a < self.min_area || a > self.max_area {
+            return false;
+        }
+        let s = super::saliency::saliency(level, k);
+        s.gamma < self.gamma && s.contrast < self.contrast
+    }
 }
 
 impl Default for CoarsenParams {
@@ -21,6 +83,7 @@ impl Default for CoarsenParams {
             theta: 0.2,
             truncate_relative: 0.1,
             truncate_max: 6,
+            keep_salient: None,
         }
     }
 }
@@ -29,10 +92,12 @@ impl Default for CoarsenParams {
 ///
 /// Nodes are scanned by area descending, ties by the Morton code of the centroid, then index
 /// (`order_key`), and a node becomes a seed when it is isolated or its coupling to the seeds
-/// chosen so far is below θ times its degree (§2.2). Coarse indices follow fine index order.
+/// chosen so far is below θ times its degree (§2.2), or it passes `params.keep_salient`. Coarse
+/// indices follow fine index order.
 ///
 /// Complexity: O(N log N) for the order, O(E) for the scan (sequential, deterministic).
-pub fn select_seeds(level: &Level, order_key: &[u64], theta: f64) -> Vec<u32> {
+pub fn select_seeds(level: &Level, order_key: &[u64], params: &CoarsenParams) -> Vec<u32> {
+    let theta = params.theta;
     let n = level.len();
     let mut order: Vec<u32> = (0..n as u32).collect();
     order.par_sort_unstable_by(|&a, &b| {
@@ -45,11 +110,20 @@ pub fn select_seeds(level: &Level, order_key: &[u64], theta: f64) -> Vec<u32> {
     });
     let degree: Vec<f64> = (0..n).into_par_iter().map(|i| level.cut(i)).collect();
     let mut to_seeds = vec![0.0f64; n];
-    let mut seed = vec![false; n];
+    let mut seed: Vec<bool> = match &params.keep_salient {
+        Some(keep) if !level.internal.is_empty() => {
+            let total = level.total_area();
+            (0..n)
+                .into_par_iter()
+                .map(|k| keep.holds(level, k, total))
+                .collect()
+        }
+        _ => vec![false; n],
+    };
     crate::with_couplings!(&level.coupling, w => {
         for &i in &order {
             let i = i as usize;
-            if degree[i] == 0.0 || to_seeds[i] < theta * degree[i] {
+            if seed[i] || degree[i] == 0.0 || to_seeds[i] < theta * degree[i] {
                 seed[i] = true;
                 let (cols, vals) = w.row(i);
                 for (&j, &v) in cols.iter().zip(vals) {
@@ -139,5 +213,65 @@ pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -
         offsets,
         cols,
         vals,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::aggregate::level::Couplings;
+
+    /// A big node (0), a node strongly coupled to it (1), and a small one (2) tied to node 0 by a
+    /// weak coupling only, with a large internal weight: a part once formed.
+    fn part_beside_its_surroundings() -> Level {
+        Level {
+            coupling: Couplings::F64(SparseRows {
+                offsets: vec![0, 2, 3, 4],
+                cols: vec![1, 2, 0, 0],
+                vals: vec![1.0, 0.01, 1.0, 0.01],
+            }),
+            area: vec![6.0, 3.0, 1.0],
+            internal: vec![50.0, 10.0, 100.0],
+            count_internal: vec![50.0, 10.0, 100.0],
+            count_cut: vec![2.0, 1.0, 1.0],
+            m1: vec![0.0; 3],
+            m2: vec![0.0; 3],
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn a_salient_aggregate_stays_a_seed_only_when_asked() {
+        let level = part_beside_its_surroundings();
+        let keys = [0u64, 1, 2];
+        let paper = CoarsenParams::default();
+        // The coupling test: node 2's coupling is all to seed 0, so it merges into it.
+        assert_eq!(
+            select_seeds(&level, &keys, &paper),
+            vec![0, u32::MAX, u32::MAX]
+        );
+        let keep = CoarsenParams {
+            keep_salient: Some(SalientSeeds {
+                gamma: 0.05,
+                contrast: 0.3,
+                min_area: 0.01,
+                max_area: 0.3,
+            }),
+            ..paper
+        };
+        // Node 2: Γ = 0.01 / 50, Γᶜ = 0.01, 10% of the area: it stays. Node 1 (Γ = 0.2) does not.
+        assert_eq!(select_seeds(&level, &keys, &keep), vec![0, u32::MAX, 1]);
+        // Outside the area window it is not kept.
+        let small = CoarsenParams {
+            keep_salient: Some(SalientSeeds {
+                max_area: 0.05,
+                ..keep.keep_salient.unwrap()
+            }),
+            ..paper
+        };
+        assert_eq!(
+            select_seeds(&level, &keys, &small),
+            vec![0, u32::MAX, u32::MAX]
+        );
     }
 }

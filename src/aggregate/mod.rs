@@ -154,7 +154,7 @@ impl Pyramid {
                 .par_iter()
                 .map(|&c| crate::math::morton(c, lo, inv))
                 .collect();
-            let coarse_of = coarsen::select_seeds(cur, &keys, config.coarsen.theta);
+            let coarse_of = coarsen::select_seeds(cur, &keys, &config.coarsen);
             let coarse = coarse_of.iter().filter(|&&c| c != u32::MAX).count();
             // Isolated nodes (a mesh's unreferenced vertices, detached components already
             // collapsed) stay singleton seeds forever; the stall test counts the others only.

@@ -262,6 +262,13 @@ pub struct HierarchyArgs {
     /// θ ∈ (0, 1): strong-coupling threshold for seeds. Larger keeps more nodes per level.
     #[arg(long, default_value_t = 0.2, allow_negative_numbers = true)]
     pub theta: f64,
+    /// Which aggregates become nodes of the next level: coupling (the paper's test: a part,
+    /// coupled only to what surrounds it, is merged with that at the next level) or salient (also
+    /// every aggregate that passes the detection rule below stays a node, so a part once formed
+    /// stays apart and the rest can still form its own aggregates; with --rho-k 2 it finds more
+    /// parts, but it can also leave large pieces of a plain surface that pass as parts).
+    #[arg(long, value_enum, default_value_t = SeedsArg::Coupling)]
+    pub seeds: SeedsArg,
     /// s1: smallest part, as a fraction of the whole surface.
     #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     pub s1: f64,
@@ -355,6 +362,15 @@ pub enum RestArg {
     Connected,
     /// Aggregates of one level of the hierarchy.
     Aggregates,
+}
+
+/// Seed rules.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SeedsArg {
+    /// The paper's coupling test alone.
+    Coupling,
+    /// The coupling test, and salient aggregates stay seeds.
+    Salient,
 }
 
 /// Detection rules.

@@ -2,7 +2,7 @@
 
 use super::args::{
     DetectArg, FeaturesArgs, GeomK, GraphArg, MultiscaleArg, RelaxArg, RenderArgs, RescaleArg,
-    RestArg, SegmentArgs, ViewArg,
+    RestArg, SeedsArg, SegmentArgs, ViewArg,
 };
 use crate::error::{Error, Result};
 use crate::io;
@@ -282,6 +282,10 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
                 RescaleArg::None => Rescale::None,
             },
             ..Default::default()
+        },
+        seeds: match h.seeds {
+            SeedsArg::Salient => crate::aggregate::coarsen::SeedRule::Salient,
+            SeedsArg::Coupling => crate::aggregate::coarsen::SeedRule::Coupling,
         },
         detect: detect::DetectParams {
             rule: match h.detect {

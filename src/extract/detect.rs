@@ -55,6 +55,24 @@ impl Rule {
     }
 }
 
+impl DetectParams {
+    /// The same test as [`SalientSeeds`](crate::aggregate::coarsen::SalientSeeds), for the
+    /// pyramid: the aggregates this would detect stay seeds.
+    pub fn salient_seeds(&self) -> crate::aggregate::coarsen::SalientSeeds {
+        let (gamma, contrast) = match self.rule {
+            Rule::Both { gamma, contrast } => (gamma, contrast),
+            Rule::Gamma(t) => (t, f64::INFINITY),
+            Rule::Contrast(t) => (f64::INFINITY, t),
+        };
+        crate::aggregate::coarsen::SalientSeeds {
+            gamma,
+            contrast,
+            min_area: self.min_area,
+            max_area: self.max_area,
+        }
+    }
+}
+
 /// Detection parameters.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct DetectParams {
