@@ -108,6 +108,42 @@ fn salient_seeds_keep_the_snowman_apart_under_a_stronger_shape_factor() {
 }
 
 #[test]
+fn relative_boundaries_keep_a_plain_slab_whole_under_salient_seeds() {
+    // The sweep's held-out layout 5 (seed 2, 100k points, noise 0.05% of the diagonal). With
+    // salient seeds and ρ_K = 2 a quarter of the slab reaches the top as one aggregate with
+    // Γ ≈ 0.001 (its boundary rescaled at every level, its internal weight not) and is taken as
+    // a part; its boundary is as strong as the level's other boundaries, so --max-relative drops
+    // it.
+    use hagg::aggregate::coarsen::SeedRule;
+    use hagg::aggregate::stats::ShapeFactors;
+    let parts = synthetic::random_layout(5);
+    let noise = 0.0005 * synthetic::scene_diagonal(&parts);
+    let scene = synthetic::scene_with(&parts, 100_000, noise, 1.0, 2);
+    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let ari = |max_relative: Option<f64>| {
+        let mut config = SegmentConfig::default();
+        let shape = ShapeFactors {
+            rho_k: 2.0,
+            ..Default::default()
+        };
+        config.pyramid.rescale =
+            Rescale::Normalized(Rescale::aggregate_shape_factors(1.0, 1.0, &shape));
+        config.seeds = SeedRule::Salient;
+        config.detect.max_relative = max_relative;
+        let seg = segment(&cloud, &config, &NoProgress);
+        let label = hagg::pipeline::int_to_input_order(&seg.features, cloud.len(), &seg.label);
+        let predicted: Vec<i64> = label.iter().map(|&x| x as i64).collect();
+        let truth: Vec<i64> = scene.labels.iter().map(|&x| x as i64).collect();
+        hagg::score::score(&predicted, &truth, None).ari
+    };
+    let (without, with) = (ari(None), ari(Some(0.5)));
+    assert!(
+        with >= 0.8 && with > without + 0.2,
+        "ARI {without} without, {with} with --max-relative 0.5"
+    );
+}
+
+#[test]
 fn sphere_on_cube_separates_the_sphere() {
     let (best, straddle) = parts_found(&synthetic::sphere_on_cube(), 40_000, 0.75);
     assert!(best[1] >= 0.9, "sphere IoU {best:?}");
@@ -368,6 +404,7 @@ fn bad_hierarchy_parameters_are_refused() {
         (vec!["--shape-from", "0"], "--shape-from"),
         (vec!["--multiscale", "curvature", "--nu-r", "3"], "--nu-r"),
         (vec!["--partition-level", "3"], "--partition-level"),
+        (vec!["--max-relative", "0"], "--max-relative"),
     ] {
         let mut all: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"segment", &input, &"-o", &out];
         for a in &args {

@@ -59,12 +59,16 @@ pub struct SalientSeeds {
     pub min_area: f64,
     /// Largest area, as a fraction of the level's total.
     pub max_area: f64,
+    /// Mean boundary coupling below this fraction of the level's other boundaries'
+    /// ([`relative_boundary`](super::saliency::relative_boundary)); `None`: no condition.
+    pub max_relative: Option<f64>,
 }
 
 impl SalientSeeds {
     /// True when aggregate `k` of `level` (a coarse level: level 0 has no internal weights and
     /// nothing is salient there) passes.
-    pub fn holds(&self, level: &Level, k: usize, total_area: f64) -> bool {
+    /// `sums`: the level's [`boundary_sums`](super::saliency::boundary_sums).
+    pub fn holds(&self, level: &Level, k: usize, total_area: f64, sums: (f64, f64)) -> bool {
         if level.internal.is_empty() {
             return false;
         }
@@ -73,7 +77,10 @@ impl SalientSeeds {
             return false;
         }
         let s = super::saliency::saliency(level, k);
-        s.gamma < self.gamma && s.contrast < self.contrast
+        let relative = self.max_relative.is_none_or(|t| {
+            super::saliency::relative_boundary(level, k, sums).is_none_or(|r| r < t)
+        });
+        s.gamma < self.gamma && s.contrast < self.contrast && relative
     }
 }
 
@@ -113,9 +120,10 @@ pub fn select_seeds(level: &Level, order_key: &[u64], params: &CoarsenParams) ->
     let mut seed: Vec<bool> = match &params.keep_salient {
         Some(keep) if !level.internal.is_empty() => {
             let total = level.total_area();
+            let sums = super::saliency::boundary_sums(level);
             (0..n)
                 .into_par_iter()
-                .map(|k| keep.holds(level, k, total))
+                .map(|k| keep.holds(level, k, total, sums))
                 .collect()
         }
         _ => vec![false; n],
@@ -256,6 +264,7 @@ mod tests {
                 contrast: 0.3,
                 min_area: 0.01,
                 max_area: 0.3,
+                max_relative: None,
             }),
             ..paper
         };

@@ -31,3 +31,73 @@ pub fn saliency(level: &Level, k: usize) -> Saliency {
     };
     Saliency { gamma, contrast }
 }
+
+/// Σ_k cut_k and Σ_k cut count_k over `level`: the level's boundary coupling and its count, every
+/// boundary counted from both sides.
+pub fn boundary_sums(level: &Level) -> (f64, f64) {
+    (0..level.len()).fold((0.0, 0.0), |(c, n), k| {
+        (c + level.cut(k), n + level.cut_count(k))
+    })
+}
+
+/// Aggregate k's mean boundary coupling (per fine edge) over the mean of the level's other
+/// boundaries (`sums` from [`boundary_sums`], k's own boundaries removed from both sides);
+/// `None` when k has no boundary or no other boundary is left (a level of two nodes).
+///
+/// Γ and Γᶜ compare a boundary with the aggregate's internal weight, which was summed when its
+/// pieces merged, while the boundary has been rescaled (φ ≤ 1) at every level since: near the top
+/// any large aggregate has Γ ≈ 0.001 and Γᶜ ≈ 0.01, part or not. The level's other boundaries
+/// have been through the same rescales, so this ratio does not drift.
+pub fn relative_boundary(level: &Level, k: usize, sums: (f64, f64)) -> Option<f64> {
+    let (c, n) = (level.cut(k), level.cut_count(k));
+    let (rest_c, rest_n) = (sums.0 - 2.0 * c, sums.1 - 2.0 * n);
+    if n <= 0.0 || rest_c <= 0.0 || rest_n <= 1e-9 * sums.1 {
+        return None;
+    }
+    Some((c / n) / (rest_c / rest_n))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::aggregate::level::{Couplings, SparseRows};
+
+    /// A path 0 – 1 – 2 – 3 with couplings 1, 1, 0.1 and unit counts.
+    fn path() -> Level {
+        Level {
+            coupling: Couplings::F64(SparseRows {
+                offsets: vec![0, 1, 3, 5, 6],
+                cols: vec![1, 0, 2, 1, 3, 2],
+                vals: vec![1.0, 1.0, 1.0, 1.0, 0.1, 0.1],
+            }),
+            count_cut: vec![1.0, 2.0, 2.0, 1.0],
+            m1: vec![0.0; 4],
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn a_boundary_is_weak_against_the_levels_other_boundaries() {
+        let level = path();
+        let sums = boundary_sums(&level);
+        assert!((sums.0 - 4.2).abs() < 1e-12 && sums.1 == 6.0, "{sums:?}");
+        // Node 3: its one boundary (0.1) against the others (1, 1): 0.1.
+        let r3 = relative_boundary(&level, 3, sums).unwrap();
+        assert!((r3 - 0.1).abs() < 1e-12, "{r3}");
+        // Node 0: 1 against (1 + 0.1) / 2.
+        let r0 = relative_boundary(&level, 0, sums).unwrap();
+        assert!((r0 - 1.0 / 0.55).abs() < 1e-12, "{r0}");
+        // Two nodes: nothing to compare with.
+        let two = Level {
+            coupling: Couplings::F64(SparseRows {
+                offsets: vec![0, 1, 2],
+                cols: vec![1, 0],
+                vals: vec![0.5, 0.5],
+            }),
+            count_cut: vec![1.0, 1.0],
+            m1: vec![0.0; 2],
+            ..Default::default()
+        };
+        assert_eq!(relative_boundary(&two, 0, boundary_sums(&two)), None);
+    }
+}

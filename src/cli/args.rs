@@ -292,6 +292,12 @@ pub struct HierarchyArgs {
     /// τ_c: largest contrast Γᶜ (mean boundary coupling over mean internal coupling).
     #[arg(long, default_value_t = 0.30, allow_negative_numbers = true)]
     pub max_contrast: f64,
+    /// Also require a part's mean boundary coupling to be below this fraction of the mean of
+    /// the other boundaries at its level (e.g. 0.5). Γ and Γᶜ compare a boundary with the
+    /// part's internal weight, and near the top of the hierarchy both are small for any large
+    /// piece of a surface; this compares boundaries with boundaries. Off by default.
+    #[arg(long, value_name = "R", allow_negative_numbers = true)]
+    pub max_relative: Option<f64>,
     /// Coupling rescale between levels: normalized (the spec's default, φ/4), paper (the
     /// literal φ ∈ (1, 4]) or none.
     #[arg(long, value_enum, default_value_t = RescaleArg::Normalized)]

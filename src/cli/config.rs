@@ -207,6 +207,11 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
     check("--max-energy", h.max_energy > 0.0, || {
         format!("{} must be > 0", h.max_energy)
     })?;
+    if let Some(r) = h.max_relative {
+        check("--max-relative", r.is_finite() && r > 0.0, || {
+            format!("{r} must be > 0")
+        })?;
+    }
     check("--max-contrast", h.max_contrast > 0.0, || {
         format!("{} must be > 0", h.max_contrast)
     })?;
@@ -298,6 +303,7 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             },
             min_area: h.s1,
             max_area: h.s2,
+            max_relative: h.max_relative,
         },
         refine: refine::RefineParams {
             delta: h.delta1,

@@ -1,6 +1,6 @@
 //! Salient-aggregate detection (ALGORITHM.md §2.7).
 
-use crate::aggregate::saliency::{saliency, Saliency};
+use crate::aggregate::saliency::{boundary_sums, relative_boundary, saliency, Saliency};
 use crate::aggregate::Pyramid;
 
 /// The energy condition.
@@ -69,6 +69,22 @@ impl DetectParams {
             contrast,
             min_area: self.min_area,
             max_area: self.max_area,
+            max_relative: self.max_relative,
+        }
+    }
+
+    /// The `max_relative` condition for aggregate `k` (`sums`: the level's
+    /// [`boundary_sums`], present when the condition is). An aggregate with nothing to compare
+    /// with passes.
+    pub fn relative_passes(
+        &self,
+        level: &crate::aggregate::level::Level,
+        k: usize,
+        sums: Option<(f64, f64)>,
+    ) -> bool {
+        match (self.max_relative, sums) {
+            (Some(t), Some(sums)) => relative_boundary(level, k, sums).is_none_or(|r| r < t),
+            _ => true,
         }
     }
 }
@@ -82,6 +98,9 @@ pub struct DetectParams {
     pub min_area: f64,
     /// s2: largest area fraction (paper 0.5; hagg 0.3, see [`DetectParams::default`]).
     pub max_area: f64,
+    /// Also require the aggregate's mean boundary coupling to be below this fraction of the
+    /// level's other boundaries' ([`relative_boundary`]); `None`: no such condition.
+    pub max_relative: Option<f64>,
 }
 
 impl Default for DetectParams {
@@ -98,6 +117,7 @@ impl Default for DetectParams {
             },
             min_area: 0.01,
             max_area: 0.3,
+            max_relative: None,
         }
     }
 }
@@ -121,13 +141,14 @@ pub fn detect(pyramid: &Pyramid, params: &DetectParams) -> Vec<Candidate> {
     let total = pyramid.levels[0].total_area();
     let mut out = Vec::new();
     for (s, level) in pyramid.levels.iter().enumerate().skip(1) {
+        let sums = params.max_relative.map(|_| boundary_sums(level));
         for k in 0..level.len() {
             let frac = level.area_at(k) / total;
             if frac < params.min_area || frac > params.max_area {
                 continue;
             }
             let sal = saliency(level, k);
-            if params.rule.passes(&sal) {
+            if params.rule.passes(&sal) && params.relative_passes(level, k, sums) {
                 out.push(Candidate {
                     level: s,
                     node: k as u32,
