@@ -405,6 +405,8 @@ fn bad_hierarchy_parameters_are_refused() {
         (vec!["--multiscale", "curvature", "--nu-r", "3"], "--nu-r"),
         (vec!["--partition-level", "3"], "--partition-level"),
         (vec!["--max-relative", "0"], "--max-relative"),
+        (vec!["--kn-floor", "2"], "--kn-floor"),
+        (vec!["--multiscale", "curvature", "--kn-floor", "0.5"], "--kn-floor"),
     ] {
         let mut all: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"segment", &input, &"-o", &out];
         for a in &args {
@@ -647,6 +649,7 @@ fn aggregate_moments_from_level_0_match_gathering_level_by_level() {
         &p.levels[0],
         &[&p.interp[0]],
         p.levels[1].len(),
+        None,
     ));
     for m in 2..=s {
         let mut next = p.levels[m].clone();
@@ -672,4 +675,40 @@ fn aggregate_moments_from_level_0_match_gathering_level_by_level() {
             "X2 of node {k}"
         );
     }
+}
+
+#[test]
+fn the_kn_floor_takes_normal_noise_out_of_a_planes_curvature() {
+    // A 2 × 2 plane with noise 0.002 along the normal: its noisy normals give every aggregate a
+    // normal spread, so kn is not 0 and shrinks with the aggregate's size. The floor (the median
+    // spread at the first level measuring it) takes that out.
+    use hagg::synthetic::{Order, Shape};
+    let sample = synthetic::sample(Shape::Plane, 30_000, 0.002, Order::Shuffled, 1);
+    let cloud = synthetic::to_cloud(&sample, false);
+    let f = features(&cloud, &FeaturesConfig::default(), &NoProgress);
+    let kn_median = |kn_floor: Option<f64>| {
+        let w = hagg::similarity::edge_weights(&f.graph, &f.geometry, &Default::default());
+        let mut fine = fine_level(f.graph.clone(), w, &f.geometry, f.xyz.clone());
+        fine.fine_normals = f.geometry.normals.clone();
+        let config = PyramidConfig {
+            kn_floor,
+            ..Default::default()
+        };
+        let p = Pyramid::build_from(fine, &config);
+        let s = (1..=p.top())
+            .find(|&s| p.levels[s].planar.is_some())
+            .expect("aggregate moments");
+        let mut kn = p.levels[s + 1].planar.as_ref().unwrap().kn.clone();
+        kn.sort_by(f64::total_cmp);
+        kn[kn.len() / 2]
+    };
+    let (without, with) = (kn_median(None), kn_median(Some(0.5)));
+    assert!(
+        without > 0.1,
+        "noise gives the plane a normal-spread curvature: {without}"
+    );
+    assert!(
+        with < 0.4 * without,
+        "median kn {without} without the floor, {with} with it"
+    );
 }

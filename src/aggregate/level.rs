@@ -253,6 +253,9 @@ pub struct Planar {
     pub kn: Vec<f64>,
     /// The area-weighted mean of kn over the level (fK's scale μ_s).
     pub kn_mean: f64,
+    /// The normal spread D subtracted before kn is taken (`--kn-floor`; 0 when off), measured at
+    /// the first level that carries these moments and carried upward.
+    pub d_floor: f64,
 }
 
 /// r(C) = λ_min(C) / tr(C) of a covariance (0 when the trace is 0).

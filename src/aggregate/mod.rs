@@ -36,6 +36,9 @@ pub struct PyramidConfig {
     pub max_levels: usize,
     /// If a coarse level's mean degree exceeds this, weak couplings are dropped (0 disables).
     pub degree_cap: f64,
+    /// The quantile of the normal spread subtracted before the aggregates' kn is taken
+    /// (`--kn-floor`, see `stats::finish_planar`); `None`: none.
+    pub kn_floor: Option<f64>,
 }
 
 impl Default for PyramidConfig {
@@ -46,6 +49,7 @@ impl Default for PyramidConfig {
             stall_ratio: 0.95,
             max_levels: 40,
             degree_cap: 64.0,
+            kn_floor: None,
         }
     }
 }
@@ -172,7 +176,12 @@ impl Pyramid {
             let planar = match config.rescale.planar_from() {
                 Some(first) if s == first => {
                     let chain: Vec<&SparseRows> = interp.iter().chain([&p]).collect();
-                    Some(stats::planar_from_fine(&levels[0], &chain, coarse))
+                    Some(stats::planar_from_fine(
+                        &levels[0],
+                        &chain,
+                        coarse,
+                        config.kn_floor,
+                    ))
                 }
                 Some(first) if s > first => stats::coarse_planar(cur, &p, coarse),
                 _ => None,

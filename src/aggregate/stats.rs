@@ -175,7 +175,15 @@ fn accumulate(sum: &mut Sums, w: f64, m: &[f64; 15]) {
 ///
 /// Four fixed parts of level 0 in parallel, summed in order: the same bits for any thread
 /// count. Complexity O(nnz(Q) · |chain| + N · |P⁰ᵢ| · |Q_j|).
-pub fn planar_from_fine(fine: &Level, chain: &[&SparseRows], coarse: usize) -> Planar {
+///
+/// `kn_floor`: subtract this quantile of the level's normal spread D from every D before kn is
+/// taken (see [`finish_planar`]); `None`: no floor.
+pub fn planar_from_fine(
+    fine: &Level,
+    chain: &[&SparseRows],
+    coarse: usize,
+    kn_floor: Option<f64>,
+) -> Planar {
     const PARTS: usize = 4;
     let n = fine.len();
     let q = compose(&chain[1..]);
@@ -211,7 +219,7 @@ pub fn planar_from_fine(fine: &Level, chain: &[&SparseRows], coarse: usize) -> P
             }
         }
     }
-    finish_planar(total)
+    finish_planar(total, Floor::Quantile(kn_floor))
 }
 
 /// The product of `chain` (P^1 ⋯ P^{s−1}), row by row (each row merged in a fixed order);
@@ -282,14 +290,30 @@ pub fn coarse_planar(fine: &Level, p: &SparseRows, coarse: usize) -> Option<Plan
             accumulate(&mut acc[k as usize], p_ik * a, &m);
         }
     }
-    Some(finish_planar(acc))
+    Some(finish_planar(acc, Floor::Value(pl.d_floor)))
+}
+
+/// The normal-spread floor of kn: measured on this level, or carried from the level below.
+enum Floor {
+    /// This quantile of the level's D (`None`: no floor).
+    Quantile(Option<f64>),
+    /// The floor measured below.
+    Value(f64),
 }
 
 /// Normalises the sums and derives what the factors read: n̄ (principal eigenvector of T), the
-/// surface variation r(C) and kn = √(D / (l1 + l2)) with D = 1 − λmax(T)/tr T (§3.5).
-fn finish_planar(sums: Vec<Sums>) -> Planar {
-    // Per node: T, X1, X2, n̄, r, kn, area.
-    type Node = ([f64; 6], [f64; 3], [f64; 6], [f64; 3], f64, f64, f64);
+/// surface variation r(C) and kn = √(max(D − D₀, 0) / (l1 + l2)) with D = 1 − λmax(T)/tr T (§3.5)
+/// and D₀ the floor.
+///
+/// Without a floor, a flat patch of noisy normals has D ≈ the normals' noise whatever its size,
+/// so its kn ∝ 1/√size: two pieces of one plane differ in kn by their sizes, and a strong fK
+/// (`--rho-k 2`) cuts a box's faces and a slab apart. The floor (`--kn-floor Q`: the Q-quantile
+/// of D at the first level carrying these moments, level 3 by default) takes that noise out. It
+/// also takes out the curvature a level-3 aggregate sees, so on a noise-free sphere kn falls
+/// below 1/R; that is why it is an option.
+fn finish_planar(sums: Vec<Sums>, floor: Floor) -> Planar {
+    // Per node: T, X1, X2, n̄, r, D, l1 + l2, area.
+    type Node = ([f64; 6], [f64; 3], [f64; 6], [f64; 3], f64, f64, f64, f64);
     let per: Vec<Node> = sums
         .into_par_iter()
         .with_min_len(1 << 10)
@@ -311,17 +335,31 @@ fn finish_planar(sums: Vec<Sums>) -> Planar {
             };
             let l = crate::geometry::eigen::eigenvalues(&c);
             let spread = l[1].max(0.0) + l[2].max(0.0);
-            let kn = if spread > 0.0 {
-                (d / spread).sqrt()
-            } else {
-                0.0
-            };
-            (t, x1, x2, normal, r, kn, area)
+            (t, x1, x2, normal, r, d, spread, area)
         })
         .collect();
-    let mut out = Planar::default();
+    let d_floor = match floor {
+        Floor::Value(v) => v,
+        Floor::Quantile(None) => 0.0,
+        Floor::Quantile(Some(q)) => {
+            let mut ds: Vec<f64> = per.iter().map(|n| n.5).collect();
+            ds.sort_unstable_by(f64::total_cmp);
+            ds.get(((ds.len().max(1) - 1) as f64 * q) as usize)
+                .copied()
+                .unwrap_or(0.0)
+        }
+    };
+    let mut out = Planar {
+        d_floor,
+        ..Default::default()
+    };
     let (mut kn_sum, mut area_sum) = (0.0, 0.0);
-    for (t, x1, x2, normal, r, kn, area) in per {
+    for (t, x1, x2, normal, r, d, spread, area) in per {
+        let kn = if spread > 0.0 {
+            ((d - d_floor).max(0.0) / spread).sqrt()
+        } else {
+            0.0
+        };
         out.t.push(t);
         out.x1.push(x1);
         out.x2.push(x2);

@@ -207,6 +207,11 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
     check("--max-energy", h.max_energy > 0.0, || {
         format!("{} must be > 0", h.max_energy)
     })?;
+    if let Some(q) = h.kn_floor {
+        check("--kn-floor", (0.0..=1.0).contains(&q), || {
+            format!("{q} must be a quantile in [0, 1]")
+        })?;
+    }
     if let Some(r) = h.max_relative {
         check("--max-relative", r.is_finite() && r > 0.0, || {
             format!("{r} must be > 0")
@@ -245,6 +250,7 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             ("--shape-from", h.shape_from.is_some()),
             ("--rho-k", h.rho_k.is_some()),
             ("--nu-r", h.nu_r.is_some()),
+            ("--kn-floor", h.kn_floor.is_some()),
         ];
         if let Some((name, _)) = set.iter().find(|s| s.1) {
             return Err(Error::Parameter {
@@ -286,6 +292,7 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
                 RescaleArg::Paper => Rescale::Paper(factors),
                 RescaleArg::None => Rescale::None,
             },
+            kn_floor: h.kn_floor,
             ..Default::default()
         },
         seeds: match h.seeds {
