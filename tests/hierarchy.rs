@@ -406,7 +406,10 @@ fn bad_hierarchy_parameters_are_refused() {
         (vec!["--partition-level", "3"], "--partition-level"),
         (vec!["--max-relative", "0"], "--max-relative"),
         (vec!["--kn-floor", "2"], "--kn-floor"),
-        (vec!["--multiscale", "curvature", "--kn-floor", "0.5"], "--kn-floor"),
+        (
+            vec!["--multiscale", "curvature", "--kn-floor", "0.5"],
+            "--kn-floor",
+        ),
     ] {
         let mut all: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"segment", &input, &"-o", &out];
         for a in &args {
