@@ -67,8 +67,15 @@ pub struct SalientSeeds {
 impl SalientSeeds {
     /// True when aggregate `k` of `level` (a coarse level: level 0 has no internal weights and
     /// nothing is salient there) passes.
-    /// `sums`: the level's [`boundary_sums`](super::saliency::boundary_sums).
-    pub fn holds(&self, level: &Level, k: usize, total_area: f64, sums: (f64, f64)) -> bool {
+    /// `sums`: the level's [`boundary_sums`](super::saliency::boundary_sums), present when
+    /// `max_relative` is.
+    pub fn holds(
+        &self,
+        level: &Level,
+        k: usize,
+        total_area: f64,
+        sums: Option<(f64, f64)>,
+    ) -> bool {
         if level.internal.is_empty() {
             return false;
         }
@@ -77,10 +84,9 @@ impl SalientSeeds {
             return false;
         }
         let s = super::saliency::saliency(level, k);
-        let relative = self.max_relative.is_none_or(|t| {
-            super::saliency::relative_boundary(level, k, sums).is_none_or(|r| r < t)
-        });
-        s.gamma < self.gamma && s.contrast < self.contrast && relative
+        s.gamma < self.gamma
+            && s.contrast < self.contrast
+            && super::saliency::relative_passes(level, k, self.max_relative, sums)
     }
 }
 
@@ -120,7 +126,9 @@ pub fn select_seeds(level: &Level, order_key: &[u64], params: &CoarsenParams) ->
     let mut seed: Vec<bool> = match &params.keep_salient {
         Some(keep) if !level.internal.is_empty() => {
             let total = level.total_area();
-            let sums = super::saliency::boundary_sums(level);
+            let sums = keep
+                .max_relative
+                .map(|_| super::saliency::boundary_sums(level));
             (0..n)
                 .into_par_iter()
                 .map(|k| keep.holds(level, k, total, sums))

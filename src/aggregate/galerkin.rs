@@ -49,11 +49,8 @@ struct Scratch {
     a_c: Vec<f64>,
     a_lens: Vec<usize>,
     children: Vec<u32>,
-    /// The row being accumulated (an A row, or row k of PᵀA): columns in first-touch order and
-    /// their two sums.
-    row_cols: Vec<u32>,
-    row_w: Vec<f64>,
-    row_c: Vec<f64>,
+    /// The row being accumulated (an A row, or row k of PᵀA).
+    row: RowBuf,
     /// The row's entries in column order.
     order: Vec<u32>,
 }
@@ -137,26 +134,66 @@ pub fn galerkin(level: &Level, p: &SparseRows, pt: SparseRows, coarse: usize) ->
     expand_symmetric(coarse, up)
 }
 
+/// A row being accumulated: columns in first-touch order and their two sums (coupling, count),
+/// plus a spare slot at the end for the terms [`scatter`] filters out. The sums are zero between
+/// rows.
+#[derive(Default)]
+struct RowBuf {
+    cols: Vec<u32>,
+    w: Vec<f64>,
+    c: Vec<f64>,
+}
+
+impl RowBuf {
+    /// Makes room for a row of at most `distinct` columns (and the spare slot).
+    fn reserve(&mut self, distinct: usize) {
+        let n = distinct + 1;
+        if self.cols.len() < n {
+            self.cols.resize(n, 0);
+            self.w.resize(n, 0.0);
+            self.c.resize(n, 0.0);
+        }
+    }
+
+    /// Unsets the first `len` columns in `pos`.
+    fn unmark(&self, len: usize, pos: &mut [u32]) {
+        for &l in &self.cols[..len] {
+            pos[l as usize] = u32::MAX;
+        }
+    }
+
+    /// Zeroes the first `len` sums and the spare slot, for the next row.
+    fn clear(&mut self, len: usize) {
+        self.w[..len].fill(0.0);
+        self.c[..len].fill(0.0);
+        if let (Some(a), Some(b)) = (self.w.last_mut(), self.c.last_mut()) {
+            *a = 0.0;
+            *b = 0.0;
+        }
+    }
+}
+
 /// Adds the `terms` (a coupling and a count per entry) of a sparse row, for the entries whose
-/// column l is ≥ `floor`, to the short list (`cols`, `sw`, `sc`) of length `len`, where
-/// `pos` maps a column to its place (`u32::MAX` when absent). Every sum adds its terms in the
+/// column l is ≥ `floor`, to the row `buf` of length `len`, where `pos` maps a column to its
+/// place (`u32::MAX` when absent). Every sum adds its terms in the
 /// order they arrive: the same bits as a dense accumulator. The slices are plain locals so the
 /// loop keeps its pointers in registers.
 ///
 /// Branch-free: the first-touch test and the column filter are data-dependent and unpredictable,
-/// so both select an index instead of a path (1.07 → 0.95 s of level 1 at 1M points, with the
-/// short list instead of a dense array). A new column takes slot `len`, a seen one its own, a
-/// filtered one the spare slot at the end of `cols` (zeroed after the row), so `cols` must hold
-/// one more entry than the row can have distinct columns.
+/// so both select an index instead of a path (with the short list instead of a dense array,
+/// level 1's products at 1M points went from 1.27 to 1.01 s single-threaded). A new column takes
+/// slot `len`, a seen one its own, a filtered one the spare slot ([`RowBuf::reserve`] makes room
+/// for it).
 #[inline(always)]
 fn scatter(
     row_cols: &[u32],
     terms: impl Iterator<Item = (f64, f64)>,
     floor: usize,
     pos: &mut [u32],
-    (cols, sw, sc): (&mut [u32], &mut [f64], &mut [f64]),
+    buf: &mut RowBuf,
     len: &mut usize,
 ) {
+    let (cols, sw, sc) = (&mut buf.cols[..], &mut buf.w[..], &mut buf.c[..]);
     let spare = cols.len() - 1;
     for (&l, (tw, tc)) in row_cols.iter().zip(terms) {
         let keep = l as usize >= floor;
@@ -204,9 +241,7 @@ fn chunk_products<V: Copy + Into<f64>>(
         a_c,
         a_lens,
         children,
-        row_cols,
-        row_w,
-        row_c,
+        row,
         order,
     } = scratch;
     let p_len = |j: usize| p.offsets[j + 1] - p.offsets[j];
@@ -221,43 +256,34 @@ fn chunk_products<V: Copy + Into<f64>>(
             slot_of[i] = a_lens.len() as u32;
             children.push(i as u32);
             let (s, e) = (w.offsets[i], w.offsets[i + 1]);
-            // At most this many distinct columns, plus the spare slot.
-            let bound = 1
-                + p_len(i)
-                + w.cols[s..e]
-                    .iter()
-                    .map(|&j| p_len(j as usize))
-                    .sum::<usize>();
-            if row_cols.len() < bound {
-                row_cols.resize(bound, 0);
-                row_w.resize(bound, 0.0);
-                row_c.resize(bound, 0.0);
-            }
+            // At most this many distinct columns.
+            row.reserve(
+                p_len(i)
+                    + w.cols[s..e]
+                        .iter()
+                        .map(|&j| p_len(j as usize))
+                        .sum::<usize>(),
+            );
             let mut len = 0;
-            let buf = (&mut row_cols[..], &mut row_w[..], &mut row_c[..]);
             let (wi, ci) = (level.internal_at(i), level.count_internal_at(i));
             if wi > 0.0 || ci > 0.0 {
                 let (pc, pv) = p.row(i);
-                let b = (&mut *buf.0, &mut *buf.1, &mut *buf.2);
                 let terms = pv.iter().map(|&x| (wi * x, ci * x));
-                scatter(pc, terms, first, pos, b, &mut len);
+                scatter(pc, terms, first, pos, row, &mut len);
             }
             for x in s..e {
                 let cnt = counts.map_or(1.0, |c| c[x] as f64);
                 let (pc, pv) = p.row(w.cols[x] as usize);
                 let wij: f64 = w.vals[x].into();
-                let b = (&mut *buf.0, &mut *buf.1, &mut *buf.2);
                 let terms = pv.iter().map(|&x| (wij * x, cnt * x));
-                scatter(pc, terms, first, pos, b, &mut len);
+                scatter(pc, terms, first, pos, row, &mut len);
             }
-            for &l in &row_cols[..len] {
-                pos[l as usize] = u32::MAX;
-            }
-            a_cols.extend_from_slice(&row_cols[..len]);
-            a_w.extend_from_slice(&row_w[..len]);
-            a_c.extend_from_slice(&row_c[..len]);
+            row.unmark(len, pos);
+            a_cols.extend_from_slice(&row.cols[..len]);
+            a_w.extend_from_slice(&row.w[..len]);
+            a_c.extend_from_slice(&row.c[..len]);
             a_lens.push(a_cols.len());
-            clear_sums(row_w, row_c, len);
+            row.clear(len);
         }
     }
     let a_row = |r: usize| (if r == 0 { 0 } else { a_lens[r - 1] }, a_lens[r]);
@@ -265,36 +291,29 @@ fn chunk_products<V: Copy + Into<f64>>(
     let mut out = ChunkRows::default();
     for k in first..end {
         let (kids, pk) = pt.row(k);
-        let bound: usize = 1 + kids
-            .iter()
-            .map(|&i| {
-                let (s, e) = a_row(slot_of[i as usize] as usize);
-                e - s
-            })
-            .sum::<usize>();
-        if row_cols.len() < bound {
-            row_cols.resize(bound, 0);
-            row_w.resize(bound, 0.0);
-            row_c.resize(bound, 0.0);
-        }
+        row.reserve(
+            kids.iter()
+                .map(|&i| {
+                    let (s, e) = a_row(slot_of[i as usize] as usize);
+                    e - s
+                })
+                .sum::<usize>(),
+        );
         let mut len = 0;
         for (&i, &p_ik) in kids.iter().zip(pk) {
             let (s, e) = a_row(slot_of[i as usize] as usize);
-            let buf = (&mut row_cols[..], &mut row_w[..], &mut row_c[..]);
             let terms = a_w[s..e].iter().zip(&a_c[s..e]);
             let terms = terms.map(|(&aw, &ac)| (p_ik * aw, p_ik * ac));
-            scatter(&a_cols[s..e], terms, k, pos, buf, &mut len);
+            scatter(&a_cols[s..e], terms, k, pos, row, &mut len);
         }
-        for &l in &row_cols[..len] {
-            pos[l as usize] = u32::MAX;
-        }
+        row.unmark(len, pos);
         order.clear();
         order.extend(0..len as u32);
-        order.sort_unstable_by_key(|&e| row_cols[e as usize]);
+        order.sort_unstable_by_key(|&e| row.cols[e as usize]);
         let (mut diag_w, mut diag_c) = (0.0, 0.0);
         for &e in order.iter() {
             let e = e as usize;
-            let (l, sw, sc) = (row_cols[e], row_w[e], row_c[e]);
+            let (l, sw, sc) = (row.cols[e], row.w[e], row.c[e]);
             if l as usize == k {
                 diag_w = sw;
                 diag_c = sc;
@@ -307,22 +326,12 @@ fn chunk_products<V: Copy + Into<f64>>(
         out.lens.push(out.cols.len());
         out.diag_w.push(diag_w);
         out.diag_c.push(diag_c);
-        clear_sums(row_w, row_c, len);
+        row.clear(len);
     }
     for &i in children.iter() {
         slot_of[i as usize] = u32::MAX;
     }
     out
-}
-
-/// Zeroes the first `len` sums and the spare slot: the accumulators start every row at 0.
-fn clear_sums(w: &mut [f64], c: &mut [f64], len: usize) {
-    w[..len].fill(0.0);
-    c[..len].fill(0.0);
-    if let (Some(a), Some(b)) = (w.last_mut(), c.last_mut()) {
-        *a = 0.0;
-        *b = 0.0;
-    }
 }
 
 /// The full symmetric matrix from its strict upper triangle (rows ascending), in place: row k

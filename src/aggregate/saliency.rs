@@ -57,6 +57,21 @@ pub fn relative_boundary(level: &Level, k: usize, sums: (f64, f64)) -> Option<f6
     Some((c / n) / (rest_c / rest_n))
 }
 
+/// The condition `relative_boundary < max_relative` for aggregate `k`, as detection and the
+/// salient seeds apply it: true when there is no threshold or nothing to compare with. `sums`
+/// are the level's [`boundary_sums`], computed only when there is a threshold.
+pub fn relative_passes(
+    level: &Level,
+    k: usize,
+    max_relative: Option<f64>,
+    sums: Option<(f64, f64)>,
+) -> bool {
+    match (max_relative, sums) {
+        (Some(t), Some(sums)) => relative_boundary(level, k, sums).is_none_or(|r| r < t),
+        _ => true,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,6 +1,6 @@
 //! Salient-aggregate detection (ALGORITHM.md §2.7).
 
-use crate::aggregate::saliency::{boundary_sums, relative_boundary, saliency, Saliency};
+use crate::aggregate::saliency::{boundary_sums, relative_passes, saliency, Saliency};
 use crate::aggregate::Pyramid;
 
 /// The energy condition.
@@ -72,21 +72,6 @@ impl DetectParams {
             max_relative: self.max_relative,
         }
     }
-
-    /// The `max_relative` condition for aggregate `k` (`sums`: the level's
-    /// [`boundary_sums`], present when the condition is). An aggregate with nothing to compare
-    /// with passes.
-    pub fn relative_passes(
-        &self,
-        level: &crate::aggregate::level::Level,
-        k: usize,
-        sums: Option<(f64, f64)>,
-    ) -> bool {
-        match (self.max_relative, sums) {
-            (Some(t), Some(sums)) => relative_boundary(level, k, sums).is_none_or(|r| r < t),
-            _ => true,
-        }
-    }
 }
 
 /// Detection parameters.
@@ -148,7 +133,7 @@ pub fn detect(pyramid: &Pyramid, params: &DetectParams) -> Vec<Candidate> {
                 continue;
             }
             let sal = saliency(level, k);
-            if params.rule.passes(&sal) && params.relative_passes(level, k, sums) {
+            if params.rule.passes(&sal) && relative_passes(level, k, params.max_relative, sums) {
                 out.push(Candidate {
                     level: s,
                     node: k as u32,
