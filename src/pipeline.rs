@@ -664,7 +664,7 @@ pub fn segment(
         partition::labels_connected(
             &found,
             delta2,
-            (l0.coupling.offsets(), l0.coupling.all_cols()),
+            (&l0.coupling.offsets[..], &l0.coupling.cols[..]),
             |i| l0.area_at(i),
             config.detect.min_area * total,
         )

@@ -1,6 +1,7 @@
 //! The hierarchy: ALGORITHM.md §10 tests 1–3, determinism, the partition, and the CLI.
 
 use super::common::{run, sample, tempdir};
+use hagg::aggregate::level::SparseRows;
 use hagg::aggregate::stats::Rescale;
 use hagg::aggregate::{fine_level, Pyramid, PyramidConfig};
 use hagg::pipeline::{features, segment, FeaturesConfig, NoProgress, SegmentConfig};
@@ -167,6 +168,12 @@ fn pyramid(n: usize, rescale: Rescale, degree_cap: f64) -> (Pyramid, hagg::pipel
     (Pyramid::build_from(fine, &config), f)
 }
 
+/// Row `k` of a level's couplings as `(column, value)` pairs in f64.
+fn row_f64(w: &SparseRows<f32>, k: usize) -> Vec<(u32, f64)> {
+    let (c, v) = w.row(k);
+    c.iter().zip(v).map(|(&c, &v)| (c, f64::from(v))).collect()
+}
+
 #[test]
 fn hierarchy_invariants() {
     let (p, _) = pyramid(30_000, Rescale::default_factors(1.0, 1.0), 64.0);
@@ -180,8 +187,8 @@ fn hierarchy_invariants() {
         );
         let w = &level.coupling;
         for k in 0..level.len() {
-            for (l, v) in w.row_f64(k) {
-                let back = w.row_f64(l as usize);
+            for (l, v) in row_f64(w, k) {
+                let back = row_f64(w, l as usize);
                 let at = back
                     .binary_search_by_key(&(k as u32), |e| e.0)
                     .expect("mirrored entry");
@@ -243,7 +250,7 @@ fn galerkin_is_exact_without_rescale() {
             let mut uwu = 0.0;
             let mut du = 0.0;
             for i in 0..n0 {
-                let row = w0.row_f64(i);
+                let row = row_f64(w0, i);
                 let d: f64 = row.iter().map(|e| e.1).sum();
                 du += d * u[i];
                 for (j, w) in row {
@@ -251,8 +258,12 @@ fn galerkin_is_exact_without_rescale() {
                 }
             }
             let internal = p.levels[m].internal[k];
+            // Coarse couplings are stored in f32 (summed in f64, rounded once: 6e-8 relative per
+            // entry), so the levels above carry that rounding: 1e-8 relative is what it costs
+            // (level 2: 8.6e-9); a wrong or missing term costs orders of magnitude more.
+            let tol = 1e-6;
             assert!(
-                (0.5 * uwu - 0.5 * internal).abs() <= 1e-9 * internal.abs().max(1e-300),
+                (0.5 * uwu - 0.5 * internal).abs() <= tol * internal.abs().max(1e-300),
                 "level {m} node {k}: ½uᵀWu {} vs ½I {}",
                 0.5 * uwu,
                 0.5 * internal
@@ -261,7 +272,7 @@ fn galerkin_is_exact_without_rescale() {
             let cut = p.levels[m].cut(k);
             let expect = du - uwu;
             assert!(
-                (cut - expect).abs() <= 1e-9 * cut.abs().max(1e-12),
+                (cut - expect).abs() <= tol * cut.abs().max(1e-12),
                 "level {m} node {k}: cut {cut} vs {expect}"
             );
             checked += 1;

@@ -136,18 +136,16 @@ pub fn select_seeds(level: &Level, order_key: &[u64], params: &CoarsenParams) ->
         }
         _ => vec![false; n],
     };
-    crate::with_couplings!(&level.coupling, w => {
-        for &i in &order {
-            let i = i as usize;
-            if seed[i] || degree[i] == 0.0 || to_seeds[i] < theta * degree[i] {
-                seed[i] = true;
-                let (cols, vals) = w.row(i);
-                for (&j, &v) in cols.iter().zip(vals) {
-                    to_seeds[j as usize] += f64::from(v);
-                }
+    for &i in &order {
+        let i = i as usize;
+        if seed[i] || degree[i] == 0.0 || to_seeds[i] < theta * degree[i] {
+            seed[i] = true;
+            let (cols, vals) = level.coupling.row(i);
+            for (&j, &v) in cols.iter().zip(vals) {
+                to_seeds[j as usize] += f64::from(v);
             }
         }
-    });
+    }
     let mut next = 0u32;
     seed.iter()
         .map(|&s| {
@@ -168,7 +166,8 @@ pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -
     let n = level.len();
     let chunk = (n / (8 * rayon::current_num_threads().max(1))).max(1024);
     // Flat per-chunk output (no per-row allocation): entries and running row ends.
-    let chunks: Vec<(Vec<u32>, Vec<f64>, Vec<usize>)> = crate::with_couplings!(&level.coupling, wc => (0..n.div_ceil(chunk))
+    let wc = &level.coupling;
+    let chunks: Vec<(Vec<u32>, Vec<f64>, Vec<usize>)> = (0..n.div_ceil(chunk))
         .into_par_iter()
         .map(|c| {
             let mut cols = Vec::new();
@@ -213,7 +212,7 @@ pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -
             }
             (cols, vals, ends)
         })
-        .collect());
+        .collect();
     let nnz: usize = chunks.iter().map(|c| c.0.len()).sum();
     let mut offsets = Vec::with_capacity(n + 1);
     offsets.push(0);
@@ -235,17 +234,16 @@ pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::aggregate::level::Couplings;
 
     /// A big node (0), a node strongly coupled to it (1), and a small one (2) tied to node 0 by a
     /// weak coupling only, with a large internal weight: a part once formed.
     fn part_beside_its_surroundings() -> Level {
         Level {
-            coupling: Couplings::F64(SparseRows {
+            coupling: SparseRows {
                 offsets: vec![0, 2, 3, 4],
                 cols: vec![1, 2, 0, 0],
                 vals: vec![1.0, 0.01, 1.0, 0.01],
-            }),
+            },
             area: vec![6.0, 3.0, 1.0],
             internal: vec![50.0, 10.0, 100.0],
             count_internal: vec![50.0, 10.0, 100.0],

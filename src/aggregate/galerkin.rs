@@ -4,7 +4,8 @@
 //! ```text
 //!  per chunk of coarse rows k ∈ [first, end)      (parallel, scratch reused per thread)
 //!    step 1  A_i = Σ_j w̃_ij P_j   for the chunk's children i, columns ≥ first only
-//!    step 2  C_k = Σ_i p_ik A_i    diagonal and upper triangle (l ≥ k)
+//!    step 2  C_k = Σ_i p_ik A_i    diagonal and upper triangle (l ≥ k), summed in f64; each
+//!                                  coupling times the rescale φ(k, l), then rounded to f32
 //!  batches of chunks are appended in order to one upper-triangle buffer, which is then expanded
 //!  in place to full rows [mirrored lower | upper]: no second copy of the level is ever resident
 //! ```
@@ -14,8 +15,8 @@ use rayon::prelude::*;
 
 /// Coarse couplings, counts and their diagonals.
 pub struct CoarseGraph {
-    /// Off-diagonal couplings (not yet rescaled), symmetric bitwise.
-    pub coupling: SparseRows,
+    /// Off-diagonal couplings, rescaled by φ, symmetric bitwise.
+    pub coupling: SparseRows<f32>,
     /// Counts aligned with `coupling`.
     pub count: Vec<f32>,
     /// Diagonal of the coupling product: I_k.
@@ -28,7 +29,7 @@ pub struct CoarseGraph {
 #[derive(Default)]
 struct ChunkRows {
     cols: Vec<u32>,
-    w: Vec<f64>,
+    w: Vec<f32>,
     c: Vec<f32>,
     lens: Vec<usize>,
     diag_w: Vec<f64>,
@@ -75,7 +76,9 @@ impl Scratch {
 ///
 /// # Parameters
 /// - `p`: N_s × N_{s+1}; `pt`: its transpose (consumed: freed before the assembly);
-///   `coarse`: N_{s+1}.
+///   `coarse`: N_{s+1}; `phi`: the rescale φ(k, l) of §3.2 that multiplies each off-diagonal
+///   coupling before it is stored (`None`: none), as
+///   [`Rescale::factor`](super::stats::Rescale::factor) gives it.
 ///
 /// # Complexity
 /// Two sparse products per chunk of coarse rows, O(E·|P| + nnz(P)·|A|), linear in N for bounded
@@ -85,9 +88,15 @@ impl Scratch {
 /// the bit and the same for any thread count.
 ///
 /// # Memory
-/// The output once (cols u32, coupling f64, count f32: 16 B per entry), plus per thread one
+/// The output once (cols u32, coupling f32, count f32: 12 B per entry), plus per thread one
 /// array over the coarse nodes, one over the fine nodes (4 B a node each) and one chunk's rows.
-pub fn galerkin(level: &Level, p: &SparseRows, pt: SparseRows, coarse: usize) -> CoarseGraph {
+pub fn galerkin<F: Fn(usize, usize) -> f64 + Sync>(
+    level: &Level,
+    p: &SparseRows,
+    pt: SparseRows,
+    coarse: usize,
+    phi: Option<&F>,
+) -> CoarseGraph {
     let fine = level.len();
     let threads = rayon::current_num_threads().max(1);
     // Scratch per worker thread, reused by every chunk it runs: fresh dense arrays per chunk
@@ -100,7 +109,7 @@ pub fn galerkin(level: &Level, p: &SparseRows, pt: SparseRows, coarse: usize) ->
     let batch = 8 * threads;
     let mut up = ChunkRows::default();
     for b in (0..nchunks).step_by(batch) {
-        let outs: Vec<ChunkRows> = crate::with_couplings!(&level.coupling, w => (b..(b + batch).min(nchunks))
+        let outs: Vec<ChunkRows> = (b..(b + batch).min(nchunks))
             .into_par_iter()
             .map(|c| {
                 // A chunk never runs inside another on the same thread (the body makes no rayon
@@ -114,9 +123,9 @@ pub fn galerkin(level: &Level, p: &SparseRows, pt: SparseRows, coarse: usize) ->
                 };
                 scratch.prepare(coarse, fine);
                 let rows = (c * chunk, ((c + 1) * chunk).min(coarse));
-                chunk_products(level, w, p, &pt, rows, scratch)
+                chunk_products(level, p, &pt, rows, phi, scratch)
             })
-            .collect());
+            .collect();
         // Appended in chunk order: one buffer, grown by doubling (mremap for large blocks).
         for ch in outs {
             let base = up.cols.len();
@@ -220,14 +229,15 @@ fn scatter(
 /// column to its place), so every sum adds the same terms in the same order as a dense
 /// accumulator would: A rows stay unsorted (step 2 only filters them), and only the output rows
 /// are sorted.
-fn chunk_products<V: Copy + Into<f64>>(
+fn chunk_products<F: Fn(usize, usize) -> f64>(
     level: &Level,
-    w: &SparseRows<V>,
     p: &SparseRows,
     pt: &SparseRows,
     (first, end): (usize, usize),
+    phi: Option<&F>,
     scratch: &mut Scratch,
 ) -> ChunkRows {
+    let w = &level.coupling;
     let counts: Option<&[f32]> = match &level.count {
         EntryCounts::Unit => None,
         EntryCounts::Values(v) => Some(v),
@@ -274,7 +284,7 @@ fn chunk_products<V: Copy + Into<f64>>(
             for x in s..e {
                 let cnt = counts.map_or(1.0, |c| c[x] as f64);
                 let (pc, pv) = p.row(w.cols[x] as usize);
-                let wij: f64 = w.vals[x].into();
+                let wij = f64::from(w.vals[x]);
                 let terms = pv.iter().map(|&x| (wij * x, cnt * x));
                 scatter(pc, terms, first, pos, row, &mut len);
             }
@@ -318,8 +328,12 @@ fn chunk_products<V: Copy + Into<f64>>(
                 diag_w = sw;
                 diag_c = sc;
             } else {
+                let scaled = match phi {
+                    Some(phi) => sw * phi(k, l as usize),
+                    None => sw,
+                };
                 out.cols.push(l);
-                out.w.push(sw);
+                out.w.push(scaled as f32);
                 out.c.push(sc as f32);
             }
         }

@@ -2,7 +2,7 @@
 //!
 //! ```text
 //!  Level s (N_s nodes)
-//!  coupling: SparseRows   off-diagonal couplings w̄_kl (rescaled, §3.2), symmetric bitwise
+//!  coupling: SparseRows   off-diagonal couplings w̄_kl (rescaled, §3.2), symmetric bitwise, f32
 //!  count:    EntryCounts  the same products of the unweighted adjacency, aligned with coupling
 //!                         (f32; implicit 1 at level 0; dropped once the next level is built)
 //!  count_cut, count_internal  per node: Σ_l Cnt_kl and the count product's diagonal
@@ -10,8 +10,8 @@
 //!  area, m1, m2, centroid area (point count or vertex area) and area-weighted moments
 //! ```
 
-/// A sparse matrix by rows; columns ascending within a row. Values are f64 unless stated (level
-/// 0's couplings are f32, see [`Couplings`]).
+/// A sparse matrix by rows; columns ascending within a row. Values are f64 unless stated (every
+/// level's couplings are f32, see [`Level::coupling`]).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SparseRows<V = f64> {
     /// Row offsets (`rows + 1`).
@@ -39,11 +39,9 @@ impl<V: Copy> SparseRows<V> {
     pub fn nnz(&self) -> usize {
         self.cols.len()
     }
-}
 
-impl SparseRows {
     /// Builds from per-row `(cols, vals)` lists.
-    pub fn from_rows(rows: Vec<(Vec<u32>, Vec<f64>)>) -> SparseRows {
+    pub fn from_rows(rows: Vec<(Vec<u32>, Vec<V>)>) -> SparseRows<V> {
         let mut offsets = Vec::with_capacity(rows.len() + 1);
         offsets.push(0);
         let total: usize = rows.iter().map(|r| r.0.len()).sum();
@@ -60,7 +58,9 @@ impl SparseRows {
             vals,
         }
     }
+}
 
+impl SparseRows {
     /// The transpose, with `columns` rows; entries of each row ascending.
     pub fn transpose(&self, columns: usize) -> SparseRows {
         let mut count = vec![0usize; columns + 1];
@@ -115,79 +115,6 @@ pub fn merge_sparse_into(entries: &mut [(u32, f64)], out: &mut Vec<(u32, f64)>) 
     }
 }
 
-/// A level's couplings: f32 at level 0 (ω in (0, 1], which §9 allows in single precision; half
-/// the memory of the largest matrix), f64 above, where Galerkin sums must stay exact to 1e-9.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Couplings {
-    /// Single-precision values (level 0).
-    F32(SparseRows<f32>),
-    /// Double-precision values (coarse levels).
-    F64(SparseRows<f64>),
-}
-
-impl Default for Couplings {
-    fn default() -> Self {
-        Couplings::F64(SparseRows::default())
-    }
-}
-
-/// Runs `$body` with `$w` bound to the level's couplings as `&SparseRows<f32>` or
-/// `&SparseRows<f64>`: one monomorphised copy per precision, no per-entry branch. Values convert
-/// with `f64::from`.
-#[macro_export]
-macro_rules! with_couplings {
-    ($c:expr, $w:ident => $body:expr) => {
-        match $c {
-            $crate::aggregate::level::Couplings::F32($w) => $body,
-            // `f64::from` is the identity here, by design.
-            #[allow(clippy::useless_conversion)]
-            $crate::aggregate::level::Couplings::F64($w) => $body,
-        }
-    };
-}
-
-impl Couplings {
-    /// Row offsets.
-    pub fn offsets(&self) -> &[usize] {
-        with_couplings!(self, w => &w.offsets)
-    }
-
-    /// Every row's columns, flat (rows delimited by [`Couplings::offsets`]).
-    pub fn all_cols(&self) -> &[u32] {
-        with_couplings!(self, w => &w.cols)
-    }
-
-    /// Columns of row `k`.
-    #[inline]
-    pub fn cols(&self, k: usize) -> &[u32] {
-        with_couplings!(self, w => w.row(k).0)
-    }
-
-    /// Number of stored entries.
-    pub fn nnz(&self) -> usize {
-        with_couplings!(self, w => w.nnz())
-    }
-
-    /// Row `k` as `(column, value)` pairs in f64 (for tests and cold paths).
-    pub fn row_f64(&self, k: usize) -> Vec<(u32, f64)> {
-        with_couplings!(self, w => {
-            let (c, v) = w.row(k);
-            c.iter().zip(v).map(|(&c, &v)| (c, f64::from(v))).collect()
-        })
-    }
-
-    /// The f64 rows of a coarse level.
-    ///
-    /// # Panics
-    /// On level 0's f32 couplings (only coarse levels are rescaled or pruned).
-    pub fn coarse_mut(&mut self) -> &mut SparseRows<f64> {
-        match self {
-            Couplings::F64(w) => w,
-            Couplings::F32(_) => panic!("coarse_mut on level 0's f32 couplings"),
-        }
-    }
-}
-
 /// The per-entry boundary-edge counts of a level.
 ///
 /// They are needed only to build the next level's counts (Pᵀ Cnt P), so the pyramid drops them
@@ -207,8 +134,16 @@ pub enum EntryCounts {
 /// One level of the pyramid.
 #[derive(Debug, Clone, Default)]
 pub struct Level {
-    /// Off-diagonal couplings w̄_kl, after the rescale of §3.2.
-    pub coupling: Couplings,
+    /// Off-diagonal couplings w̄_kl, after the rescale of §3.2, stored in f32 at every level.
+    ///
+    /// Level 0's ω lies in (0, 1], which §9 allows in single precision. ALGORITHM.md §2.1 keeps
+    /// the coarse levels in f64; here their Galerkin sums are accumulated in f64 and rescaled
+    /// before they are rounded once to f32 (a relative error of 6e-8 per entry), and every
+    /// per-node sum (cut, internal weight, Γ) is taken in f64. The largest coarse level (level 1,
+    /// degree ~45) then holds 12 instead of 16 bytes an entry: at 1M points the peak fell from
+    /// 694–705 MB to 615 MB, the 1M bumpy sphere and three sweep scenes gave the same output
+    /// bits as with f64 storage, and the issue-4 sweep the same scores.
+    pub coupling: SparseRows<f32>,
     /// Fuzzy boundary-edge counts, aligned with `coupling` entries (never rescaled).
     pub count: EntryCounts,
     /// Σ_l Cnt_kl per node, the fuzzy number of boundary edges (empty at level 0, where it is
@@ -327,7 +262,7 @@ impl Level {
 
     /// Σ_l w̄_kl, the coupling to the rest (the coarse Laplacian's diagonal).
     pub fn cut(&self, k: usize) -> f64 {
-        with_couplings!(&self.coupling, w => w.row(k).1.iter().map(|&v| f64::from(v)).sum())
+        self.coupling.row(k).1.iter().map(|&v| f64::from(v)).sum()
     }
 
     /// I_k, the internal weight (0 at level 0).
@@ -358,7 +293,7 @@ impl Level {
     /// Σ_l Cnt_kl, the fuzzy number of boundary edges.
     pub fn cut_count(&self, k: usize) -> f64 {
         if self.count_cut.is_empty() {
-            self.coupling.cols(k).len() as f64
+            self.coupling.row(k).0.len() as f64
         } else {
             self.count_cut[k]
         }
@@ -367,7 +302,7 @@ impl Level {
     /// Sets the per-node count sums from the per-entry counts.
     pub fn sum_counts(&mut self) {
         if let EntryCounts::Values(v) = &self.count {
-            let o = self.coupling.offsets();
+            let o = &self.coupling.offsets;
             self.count_cut = (0..self.len())
                 .map(|k| v[o[k]..o[k + 1]].iter().map(|&c| c as f64).sum())
                 .collect();

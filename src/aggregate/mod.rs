@@ -19,7 +19,7 @@ use crate::graph::NeighborGraph;
 use crate::math::Vec3;
 use crate::similarity::{kappa, EdgeWeights};
 use coarsen::CoarsenParams;
-use level::{Couplings, EntryCounts, Level, SparseRows};
+use level::{EntryCounts, Level, SparseRows};
 use rayon::prelude::*;
 use stats::Rescale;
 
@@ -103,11 +103,11 @@ pub fn fine_level(
         .map(|i| kappa(geometry, i) / weights.mean_kappa)
         .collect();
     Level {
-        coupling: Couplings::F32(SparseRows {
+        coupling: SparseRows {
             offsets: graph.offsets,
             cols: graph.targets,
             vals: weights.omega,
-        }),
+        },
         count: EntryCounts::Unit,
         count_cut: Vec::new(),
         internal: Vec::new(),
@@ -162,14 +162,13 @@ impl Pyramid {
             let coarse = coarse_of.iter().filter(|&&c| c != u32::MAX).count();
             // Isolated nodes (a mesh's unreferenced vertices, detached components already
             // collapsed) stay singleton seeds forever; the stall test counts the others only.
-            let isolated = (0..n).filter(|&i| cur.coupling.cols(i).is_empty()).count();
+            let isolated = (0..n).filter(|&i| cur.coupling.row(i).0.is_empty()).count();
             if (coarse - isolated) as f64 > config.stall_ratio * (n - isolated) as f64 {
                 break;
             }
             let p = coarsen::interpolation(cur, &coarse_of, &config.coarsen);
             let pt = p.transpose(coarse);
             let (area, m1, m2, centroid) = stats::coarse_moments(cur, &pt);
-            let g = galerkin::galerkin(cur, &p, pt, coarse);
             let s = levels.len();
             // The §3.4 moments exist from the first level a factor reads them, computed there
             // straight from level 0 and carried upward (the levels above are small).
@@ -186,12 +185,14 @@ impl Pyramid {
                 Some(first) if s > first => stats::coarse_planar(cur, &p, coarse),
                 _ => None,
             };
+            // The node statistics first: the rescale φ reads them, and Galerkin applies it to
+            // each coupling before rounding it to f32.
             let mut next = Level {
-                coupling: Couplings::F64(g.coupling),
-                count: EntryCounts::Values(g.count),
+                coupling: SparseRows::default(),
+                count: EntryCounts::Dropped,
                 count_cut: Vec::new(),
-                internal: g.internal,
-                count_internal: g.count_internal,
+                internal: Vec::new(),
+                count_internal: Vec::new(),
                 area,
                 m1,
                 m2,
@@ -199,7 +200,14 @@ impl Pyramid {
                 fine_normals: Vec::new(),
                 planar,
             };
-            config.rescale.apply(&mut next, s);
+            let g = {
+                let phi = config.rescale.factor(&next, s);
+                galerkin::galerkin(cur, &p, pt, coarse, phi.as_ref())
+            };
+            next.coupling = g.coupling;
+            next.count = EntryCounts::Values(g.count);
+            next.internal = g.internal;
+            next.count_internal = g.count_internal;
             let pruned = config.degree_cap > 0.0 && next.mean_degree() > config.degree_cap;
             if pruned {
                 prune(&mut next);
@@ -246,7 +254,7 @@ impl Pyramid {
     /// areas, moments, reports and P stay, so [`Pyramid::hard_assignment`] still works.
     pub fn drop_couplings(&mut self) {
         for level in &mut self.levels {
-            level.coupling = Couplings::default();
+            level.coupling = SparseRows::default();
             level.count = EntryCounts::Dropped;
         }
     }
@@ -337,10 +345,10 @@ fn prune(level: &mut Level) {
         EntryCounts::Values(v) => v[e],
         _ => 1.0,
     };
-    let w = level.coupling.coarse_mut();
+    let w = &mut level.coupling;
     let keep = |k: usize, e: usize| -> bool {
         let l = w.cols[e] as usize;
-        let v = w.vals[e];
+        let v = f64::from(w.vals[e]);
         v >= 1e-3 * degree[k] && v >= 1e-3 * degree[l]
     };
     let mut rows = Vec::with_capacity(n);

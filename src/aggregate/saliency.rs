@@ -75,16 +75,16 @@ pub fn relative_passes(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::aggregate::level::{Couplings, SparseRows};
+    use crate::aggregate::level::SparseRows;
 
-    /// A path 0 – 1 – 2 – 3 with couplings 1, 1, 0.1 and unit counts.
+    /// A path 0 – 1 – 2 – 3 with couplings 1, 1, 0.125 (exact in f32) and unit counts.
     fn path() -> Level {
         Level {
-            coupling: Couplings::F64(SparseRows {
+            coupling: SparseRows {
                 offsets: vec![0, 1, 3, 5, 6],
                 cols: vec![1, 0, 2, 1, 3, 2],
-                vals: vec![1.0, 1.0, 1.0, 1.0, 0.1, 0.1],
-            }),
+                vals: vec![1.0, 1.0, 1.0, 1.0, 0.125, 0.125],
+            },
             count_cut: vec![1.0, 2.0, 2.0, 1.0],
             m1: vec![0.0; 4],
             ..Default::default()
@@ -95,20 +95,20 @@ mod tests {
     fn a_boundary_is_weak_against_the_levels_other_boundaries() {
         let level = path();
         let sums = boundary_sums(&level);
-        assert!((sums.0 - 4.2).abs() < 1e-12 && sums.1 == 6.0, "{sums:?}");
-        // Node 3: its one boundary (0.1) against the others (1, 1): 0.1.
+        assert!((sums.0 - 4.25).abs() < 1e-12 && sums.1 == 6.0, "{sums:?}");
+        // Node 3: its one boundary (0.125) against the others (1, 1): 0.125.
         let r3 = relative_boundary(&level, 3, sums).unwrap();
-        assert!((r3 - 0.1).abs() < 1e-12, "{r3}");
-        // Node 0: 1 against (1 + 0.1) / 2.
+        assert!((r3 - 0.125).abs() < 1e-12, "{r3}");
+        // Node 0: 1 against (1 + 0.125) / 2.
         let r0 = relative_boundary(&level, 0, sums).unwrap();
-        assert!((r0 - 1.0 / 0.55).abs() < 1e-12, "{r0}");
+        assert!((r0 - 1.0 / 0.5625).abs() < 1e-12, "{r0}");
         // Two nodes: nothing to compare with.
         let two = Level {
-            coupling: Couplings::F64(SparseRows {
+            coupling: SparseRows {
                 offsets: vec![0, 1, 2],
                 cols: vec![1, 0],
                 vals: vec![0.5, 0.5],
-            }),
+            },
             count_cut: vec![1.0, 1.0],
             m1: vec![0.0; 2],
             ..Default::default()

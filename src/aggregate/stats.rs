@@ -517,10 +517,18 @@ impl Rescale {
         self.planar_from().is_some()
     }
 
-    /// Multiplies every off-diagonal coupling of `level` (at level index `s`) by φ.
-    pub fn apply(&self, level: &mut Level, s: usize) {
+    /// φ(k, l), the factor that multiplies coupling (k, l) of `level` (at level index `s`);
+    /// `None` when nothing is rescaled. It reads only the level's node statistics (area,
+    /// moments, planar moments), so Galerkin applies it to each coupling as it is made. φ is
+    /// symmetric in (k, l) by construction and is evaluated from the smaller end, so both
+    /// triangles get the same bits.
+    pub fn factor<'a>(
+        &'a self,
+        level: &'a Level,
+        s: usize,
+    ) -> Option<impl Fn(usize, usize) -> f64 + Sync + 'a> {
         let (factors, normalise) = match self {
-            Rescale::None => return,
+            Rescale::None => return None,
             Rescale::Paper(f) => (f, false),
             Rescale::Normalized(f) => (f, true),
         };
@@ -529,27 +537,14 @@ impl Rescale {
         } else {
             1.0
         };
-        let mut w = std::mem::take(level.coupling.coarse_mut());
-        let lv = &*level;
-        crate::graph::rows_mut(&mut w.vals, &w.offsets)
-            .into_par_iter()
-            .enumerate()
-            .with_min_len(1 << 10)
-            .for_each(|(k, row)| {
-                let cols = &w.cols[w.offsets[k]..w.offsets[k + 1]];
-                for (v, &l) in row.iter_mut().zip(cols) {
-                    let l = l as usize;
-                    // φ is symmetric in (k, l) by construction: evaluate it from the smaller end.
-                    let (a, b) = (k.min(l), k.max(l));
-                    let phi: f64 = factors
-                        .iter()
-                        .map(|f| f.value(lv, s, a, b))
-                        .product::<f64>()
-                        * norm;
-                    *v *= phi;
-                }
-            });
-        *level.coupling.coarse_mut() = w;
+        Some(move |k: usize, l: usize| {
+            let (a, b) = (k.min(l), k.max(l));
+            factors
+                .iter()
+                .map(|f| f.value(level, s, a, b))
+                .product::<f64>()
+                * norm
+        })
     }
 }
 

@@ -77,36 +77,35 @@ pub fn refine(
                 v >= d1 && v <= d2
             })
             .collect();
-        crate::with_couplings!(&pyramid.levels[s - 1].coupling, w => {
-            for _ in 0..params.sweeps {
-                for &i in &band {
-                    let (js, ws) = w.row(i as usize);
-                    let (mut num, mut den) = (0.0, 0.0);
-                    for (&j, &wij) in js.iter().zip(ws) {
-                        let wij = f64::from(wij);
-                        num += wij * values.get(&j).copied().unwrap_or(0.0);
-                        den += wij;
-                    }
-                    if den <= 0.0 {
-                        continue;
-                    }
-                    let avg = num / den;
-                    let new = match params.relax {
-                        Relax::PaperLiteral => {
-                            if avg < d1 {
-                                0.0
-                            } else if avg > d2 {
-                                1.0
-                            } else {
-                                values[&i]
-                            }
-                        }
-                        Relax::SwaRelax => snap(avg),
-                    };
-                    values.insert(i, new);
+        let w = &pyramid.levels[s - 1].coupling;
+        for _ in 0..params.sweeps {
+            for &i in &band {
+                let (js, ws) = w.row(i as usize);
+                let (mut num, mut den) = (0.0, 0.0);
+                for (&j, &wij) in js.iter().zip(ws) {
+                    let wij = f64::from(wij);
+                    num += wij * values.get(&j).copied().unwrap_or(0.0);
+                    den += wij;
                 }
+                if den <= 0.0 {
+                    continue;
+                }
+                let avg = num / den;
+                let new = match params.relax {
+                    Relax::PaperLiteral => {
+                        if avg < d1 {
+                            0.0
+                        } else if avg > d2 {
+                            1.0
+                        } else {
+                            values[&i]
+                        }
+                    }
+                    Relax::SwaRelax => snap(avg),
+                };
+                values.insert(i, new);
             }
-        });
+        }
         u = merged
             .iter()
             .map(|&(i, _)| (i, values[&i]))
