@@ -224,6 +224,48 @@ fn hierarchy_invariants() {
     }
 }
 
+/// One Galerkin step, level m − 1 → m, for aggregate `k` of level m (no rescale): with u = P^{m−1}
+/// e_k and W̃ = W^{m−1} + diag(I^{m−1}) as stored, ½uᵀW̃u = ½I^m_k to 1e-9 relative (the internal
+/// weights are kept in f64), and Σ_{l≠k} W^m_kl = Σ_i u_i (d_i + I_i) − uᵀW̃u up to the one f32
+/// rounding of each stored coupling (2⁻²⁴ of their sum) plus 1e-9.
+fn galerkin_step_is_exact(p: &Pyramid, m: usize, k: usize) {
+    let (fine, pm) = (&p.levels[m - 1], &p.interp[m - 1]);
+    let u: Vec<f64> = (0..pm.rows())
+        .map(|i| {
+            let (cs, vs) = pm.row(i);
+            cs.iter()
+                .zip(vs)
+                .filter(|e| *e.0 as usize == k)
+                .map(|e| *e.1)
+                .sum()
+        })
+        .collect();
+    let (mut uwu, mut du) = (0.0, 0.0);
+    for (i, &ui) in u.iter().enumerate() {
+        if ui == 0.0 {
+            continue;
+        }
+        let ii = fine.internal_at(i);
+        uwu += ii * ui * ui;
+        let row = row_f64(&fine.coupling, i);
+        du += ui * (row.iter().map(|e| e.1).sum::<f64>() + ii);
+        for (j, w) in row {
+            uwu += w * ui * u[j as usize];
+        }
+    }
+    let internal = p.levels[m].internal[k];
+    assert!(
+        (uwu - internal).abs() <= 1e-9 * internal.abs().max(1e-300),
+        "step {m}, node {k}: uᵀW̃u {uwu} vs I {internal}"
+    );
+    let cut = p.levels[m].cut(k);
+    let expect = du - uwu;
+    assert!(
+        (cut - expect).abs() <= (2f64.powi(-24) + 1e-9) * cut.abs().max(1e-12),
+        "step {m}, node {k}: cut {cut} vs {expect}"
+    );
+}
+
 #[test]
 fn galerkin_is_exact_without_rescale() {
     let (p, _) = pyramid(20_000, Rescale::None, 0.0);
@@ -257,13 +299,14 @@ fn galerkin_is_exact_without_rescale() {
                     uwu += w * u[i] * u[j as usize];
                 }
             }
+            galerkin_step_is_exact(&p, m, k);
             let internal = p.levels[m].internal[k];
-            // Coarse couplings are stored in f32 (summed in f64, rounded once: 6e-8 relative per
-            // entry), so the levels above carry that rounding: 1e-8 relative is what it costs
-            // (level 2: 8.6e-9); a wrong or missing term costs orders of magnitude more.
-            let tol = 1e-6;
+            // From level 0 the levels in between carry the f32 rounding of their stored
+            // couplings, so the chain holds to that (measured 9e-9 at level 2), while the step
+            // from level m − 1, checked above, holds to 1e-9 as §10 asks.
+            let chain = 1e-6;
             assert!(
-                (0.5 * uwu - 0.5 * internal).abs() <= tol * internal.abs().max(1e-300),
+                (0.5 * uwu - 0.5 * internal).abs() <= chain * internal.abs().max(1e-300),
                 "level {m} node {k}: ½uᵀWu {} vs ½I {}",
                 0.5 * uwu,
                 0.5 * internal
@@ -272,7 +315,7 @@ fn galerkin_is_exact_without_rescale() {
             let cut = p.levels[m].cut(k);
             let expect = du - uwu;
             assert!(
-                (cut - expect).abs() <= tol * cut.abs().max(1e-12),
+                (cut - expect).abs() <= chain * cut.abs().max(1e-12),
                 "level {m} node {k}: cut {cut} vs {expect}"
             );
             checked += 1;
