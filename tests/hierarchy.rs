@@ -460,6 +460,7 @@ fn bad_hierarchy_parameters_are_refused() {
         (vec!["--partition-level", "3"], "--partition-level"),
         (vec!["--max-relative", "0"], "--max-relative"),
         (vec!["--kn-floor", "2"], "--kn-floor"),
+        (vec!["--kn-floor", "kids"], "--kn-floor"),
         (
             vec!["--multiscale", "curvature", "--kn-floor", "0.5"],
             "--kn-floor",
@@ -601,6 +602,7 @@ fn planar_statistics_split_a_box_into_its_faces() {
 
 #[test]
 fn normal_spread_curvature_measures_a_sphere_at_every_level() {
+    use hagg::aggregate::stats::KnNoise;
     // §3.5: kn = √(D / (l1 + l2)) of an aggregate's own moments is 1/R on a sphere of radius R,
     // whatever the level (no point curvature involved).
     let radius = 2.0;
@@ -615,47 +617,55 @@ fn normal_spread_curvature_measures_a_sphere_at_every_level() {
         *p = p.map(|v| v * radius);
     }
     let cloud = synthetic::to_cloud(&s, false);
-    let mut f = features(&cloud, &FeaturesConfig::default(), &NoProgress);
-    let w = hagg::similarity::edge_weights(&f.graph, &f.geometry, &Default::default());
-    let graph = std::mem::take(&mut f.graph);
-    let mut fine = fine_level(graph, w, &f.geometry, f.xyz.clone());
-    let config = PyramidConfig {
-        rescale: Rescale::Normalized(Rescale::aggregate_shape_factors(
-            1.0,
-            1.0,
-            &hagg::aggregate::stats::ShapeFactors::default(),
-        )),
-        ..Default::default()
-    };
-    assert!(config.rescale.needs_planar());
-    fine.fine_normals = f.geometry.normals.clone();
-    let p = Pyramid::build_from(fine, &config);
-    let first = config
-        .rescale
-        .planar_from()
-        .expect("fK and fr read the moments");
-    assert!(p.levels[..first].iter().all(|l| l.planar.is_none()));
-    let mut checked = 0;
-    for s in first..=p.top() {
-        let level = &p.levels[s];
-        if level.len() < 20 {
-            break;
+    let f = features(&cloud, &FeaturesConfig::default(), &NoProgress);
+    // Also with kn from the children's spread (`--kn-floor children`), which must keep it.
+    for kn_noise in [KnNoise::None, KnNoise::Children] {
+        let w = hagg::similarity::edge_weights(&f.graph, &f.geometry, &Default::default());
+        let mut fine = fine_level(f.graph.clone(), w, &f.geometry, f.xyz.clone());
+        let config = PyramidConfig {
+            rescale: Rescale::Normalized(Rescale::aggregate_shape_factors(
+                1.0,
+                1.0,
+                &hagg::aggregate::stats::ShapeFactors::default(),
+            )),
+            kn_noise,
+            ..Default::default()
+        };
+        assert!(config.rescale.needs_planar());
+        fine.fine_normals = f.geometry.normals.clone();
+        let p = Pyramid::build_from(fine, &config);
+        let first = config
+            .rescale
+            .planar_from()
+            .expect("fK and fr read the moments");
+        let carried = if kn_noise == KnNoise::Children {
+            first - 1
+        } else {
+            first
+        };
+        assert!(p.levels[..carried].iter().all(|l| l.planar.is_none()));
+        let mut checked = 0;
+        for s in first..=p.top() {
+            let level = &p.levels[s];
+            if level.len() < 20 {
+                break;
+            }
+            let pl = level
+                .planar
+                .as_ref()
+                .expect("moments from the first level that reads them");
+            let mut kn = pl.kn.clone();
+            kn.sort_by(f64::total_cmp);
+            let median = kn[kn.len() / 2];
+            assert!(
+                (median * radius - 1.0).abs() < 0.02,
+                "{kn_noise:?}, level {s}: median kn {median} against 1/R = {}",
+                1.0 / radius
+            );
+            checked += 1;
         }
-        let pl = level
-            .planar
-            .as_ref()
-            .expect("moments from the first level that reads them");
-        let mut kn = pl.kn.clone();
-        kn.sort_by(f64::total_cmp);
-        let median = kn[kn.len() / 2];
-        assert!(
-            (median * radius - 1.0).abs() < 0.02,
-            "level {s}: median kn {median} against 1/R = {}",
-            1.0 / radius
-        );
-        checked += 1;
+        assert!(checked >= 3, "{checked} levels checked");
     }
-    assert!(checked >= 3, "{checked} levels checked");
 }
 
 #[test]
@@ -706,11 +716,11 @@ fn aggregate_moments_from_level_0_match_gathering_level_by_level() {
         &p.levels[0],
         &[&p.interp[0]],
         p.levels[1].len(),
-        None,
+        stats::KnNoise::None,
     ));
     for m in 2..=s {
         let mut next = p.levels[m].clone();
-        next.planar = stats::coarse_planar(&below, &p.interp[m - 1], p.levels[m].len());
+        next.planar = stats::coarse_planar(&below, &p.interp[m - 1], p.levels[m].len(), false);
         below = next;
     }
     let (a, b) = (
@@ -738,34 +748,46 @@ fn aggregate_moments_from_level_0_match_gathering_level_by_level() {
 fn the_kn_floor_takes_normal_noise_out_of_a_planes_curvature() {
     // A 2 × 2 plane with noise 0.002 along the normal: its noisy normals give every aggregate a
     // normal spread, so kn is not 0 and shrinks with the aggregate's size. The floor (the median
-    // spread at the first level measuring it) takes that out.
+    // spread at the first level measuring it) takes that out, and so does measuring how the
+    // spread grows from the children.
+    use hagg::aggregate::stats::KnNoise;
     use hagg::synthetic::{Order, Shape};
     let sample = synthetic::sample(Shape::Plane, 30_000, 0.002, Order::Shuffled, 1);
     let cloud = synthetic::to_cloud(&sample, false);
     let f = features(&cloud, &FeaturesConfig::default(), &NoProgress);
-    let kn_median = |kn_floor: Option<f64>| {
+    let kn_medians = |kn_noise: KnNoise| {
         let w = hagg::similarity::edge_weights(&f.graph, &f.geometry, &Default::default());
         let mut fine = fine_level(f.graph.clone(), w, &f.geometry, f.xyz.clone());
         fine.fine_normals = f.geometry.normals.clone();
         let config = PyramidConfig {
-            kn_floor,
+            kn_noise,
             ..Default::default()
         };
         let p = Pyramid::build_from(fine, &config);
-        let s = (1..=p.top())
-            .find(|&s| p.levels[s].planar.is_some())
-            .expect("aggregate moments");
-        let mut kn = p.levels[s + 1].planar.as_ref().unwrap().kn.clone();
-        kn.sort_by(f64::total_cmp);
-        kn[kn.len() / 2]
+        (3..=5)
+            .map(|s| {
+                let mut kn = p.levels[s].planar.as_ref().unwrap().kn.clone();
+                kn.sort_by(f64::total_cmp);
+                kn[kn.len() / 2]
+            })
+            .collect::<Vec<f64>>()
     };
-    let (without, with) = (kn_median(None), kn_median(Some(0.5)));
+    let without = kn_medians(KnNoise::None);
+    let quantile = kn_medians(KnNoise::Quantile(0.5));
+    let children = kn_medians(KnNoise::Children);
     assert!(
-        without > 0.1,
-        "noise gives the plane a normal-spread curvature: {without}"
+        without[0] > 0.1,
+        "noise gives the plane a normal-spread curvature: {without:?}"
     );
     assert!(
-        with < 0.4 * without,
-        "median kn {without} without the floor, {with} with it"
+        quantile[1] < 0.4 * without[1],
+        "median kn {without:?} without the floor, {quantile:?} with it"
+    );
+    // Measured at levels 3, 4, 5: 0.44 / 0.28 / 0.17 plain, 0.20 / 0.084 / 0.026 from the
+    // children (whose first level, 3, still sees part of the noise: normals are correlated over
+    // the 40-point neighbourhoods that level-2 children barely exceed).
+    assert!(
+        children[1] < 0.4 * without[1] && children[2] < 0.2 * without[2],
+        "median kn {without:?} plain, {children:?} from the children"
     );
 }

@@ -191,6 +191,12 @@ pub struct Planar {
     /// The normal spread D subtracted before kn is taken (`--kn-floor`; 0 when off), measured at
     /// the first level that carries these moments and carried upward.
     pub d_floor: f64,
+    /// D_k, the normal spread (for the next level's [`KnNoise::Children`]).
+    ///
+    /// [`KnNoise::Children`]: super::stats::KnNoise::Children
+    pub d: Vec<f64>,
+    /// S_k = l1 + l2, the spread of the positions in the aggregate's plane.
+    pub spread: Vec<f64>,
 }
 
 /// r(C) = λ_min(C) / tr(C) of a covariance (0 when the trace is 0).

@@ -21,7 +21,7 @@ use crate::similarity::{kappa, EdgeWeights};
 use coarsen::CoarsenParams;
 use level::{EntryCounts, Level, SparseRows};
 use rayon::prelude::*;
-use stats::Rescale;
+use stats::{KnNoise, Rescale};
 
 /// How the pyramid is built.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -36,9 +36,8 @@ pub struct PyramidConfig {
     pub max_levels: usize,
     /// If a coarse level's mean degree exceeds this, weak couplings are dropped (0 disables).
     pub degree_cap: f64,
-    /// The quantile of the normal spread subtracted before the aggregates' kn is taken
-    /// (`--kn-floor`, see `stats::finish_planar`); `None`: none.
-    pub kn_floor: Option<f64>,
+    /// How the aggregates' kn is cleaned of the normals' noise (`--kn-floor`).
+    pub kn_noise: KnNoise,
 }
 
 impl Default for PyramidConfig {
@@ -49,7 +48,7 @@ impl Default for PyramidConfig {
             stall_ratio: 0.95,
             max_levels: 40,
             degree_cap: 64.0,
-            kn_floor: None,
+            kn_noise: KnNoise::None,
         }
     }
 }
@@ -172,17 +171,25 @@ impl Pyramid {
             let s = levels.len();
             // The §3.4 moments exist from the first level a factor reads them, computed there
             // straight from level 0 and carried upward (the levels above are small).
-            let planar = match config.rescale.planar_from() {
+            // With kn from the children the moments start a level lower, so the first level a
+            // factor reads has children that carry them.
+            let children = config.kn_noise == KnNoise::Children;
+            let planar_from =
+                config
+                    .rescale
+                    .planar_from()
+                    .map(|f| if children { (f - 1).max(1) } else { f });
+            let planar = match planar_from {
                 Some(first) if s == first => {
                     let chain: Vec<&SparseRows> = interp.iter().chain([&p]).collect();
                     Some(stats::planar_from_fine(
                         &levels[0],
                         &chain,
                         coarse,
-                        config.kn_floor,
+                        config.kn_noise,
                     ))
                 }
-                Some(first) if s > first => stats::coarse_planar(cur, &p, coarse),
+                Some(first) if s > first => stats::coarse_planar(cur, &p, coarse, children),
                 _ => None,
             };
             // The node statistics first: the rescale φ reads them, and Galerkin applies it to

@@ -162,6 +162,34 @@ fn accumulate(sum: &mut Sums, w: f64, m: &[f64; 15]) {
     sum[15] += w;
 }
 
+/// How the aggregates' normal-spread curvature kn = √(D / (l1 + l2)) of §3.5 is cleaned of the
+/// normals' noise (`--kn-floor`).
+///
+/// Noisy normals give any flat patch a normal spread D of about their noise, whatever its size,
+/// while l1 + l2 grows with it: a plane's pieces get kn ∝ 1/√size, and fK separates them by size.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KnNoise {
+    /// kn as §3.5 defines it (the default).
+    #[default]
+    None,
+    /// Subtract this quantile of D at the first level carrying the moments from every D
+    /// (`--kn-floor Q`). On a scene curved everywhere it also removes real curvature.
+    Quantile(f64),
+    /// kn from how D grows over the aggregate's children (`--kn-floor children`):
+    /// kn² = (D − D̄) / (S − S̄), with S = l1 + l2 and D̄, S̄ the children's, π-weighted. On a
+    /// curved patch D ≈ S/R² at every size, so this is still 1/R²; the noise's share of D does
+    /// not grow with the size and cancels. The denominator is kept at least
+    /// [`CHILDREN_MIN_GROWTH`] · S. The moments then start one level lower (their first level
+    /// keeps the plain kn: its children are points).
+    Children,
+}
+
+/// With [`KnNoise::Children`], the smallest spread growth S − S̄ used, as a fraction of S (an
+/// aggregate barely larger than its largest child would otherwise divide noise by almost 0).
+/// Swept: 0.1 scored mean ARI 0.679 on the issue-4 grid, 0.5 0.667.
+pub const CHILDREN_MIN_GROWTH: f64 = 0.1;
+
 /// The §3.4 moments of the level whose composed interpolation from level 0 is `chain` (P⁰, P¹,
 /// …, the last one this level's), straight from level 0's normals and positions: π-averaging
 /// level by level gives the same moments (Σ_j p_ij a_i/a_j · p_jk a_j/a_k = (P⁰P¹)_ik a_i/a_k),
@@ -176,13 +204,13 @@ fn accumulate(sum: &mut Sums, w: f64, m: &[f64; 15]) {
 /// Four fixed parts of level 0 in parallel, summed in order: the same bits for any thread
 /// count. Complexity O(nnz(Q) · |chain| + N · |P⁰ᵢ| · |Q_j|).
 ///
-/// `kn_floor`: subtract this quantile of the level's normal spread D from every D before kn is
-/// taken (see [`finish_planar`]); `None`: no floor.
+/// `kn_noise`: how kn is cleaned of noise ([`KnNoise`]); at this first level only the quantile
+/// floor applies.
 pub fn planar_from_fine(
     fine: &Level,
     chain: &[&SparseRows],
     coarse: usize,
-    kn_floor: Option<f64>,
+    kn_noise: KnNoise,
 ) -> Planar {
     const PARTS: usize = 4;
     let n = fine.len();
@@ -219,7 +247,11 @@ pub fn planar_from_fine(
             }
         }
     }
-    finish_planar(total, Floor::Quantile(kn_floor))
+    let floor = match kn_noise {
+        KnNoise::Quantile(q) => Floor::Quantile(Some(q)),
+        KnNoise::None | KnNoise::Children => Floor::Quantile(None),
+    };
+    finish_planar(total, floor, None)
 }
 
 /// The product of `chain` (P^1 ⋯ P^{s−1}), row by row (each row merged in a fixed order);
@@ -274,10 +306,18 @@ fn compose(chain: &[&SparseRows]) -> Option<SparseRows> {
 }
 
 /// The §3.4 moments of the coarse level from `fine`'s own (through P, in fine-node order);
-/// `None` when `fine` carries none.
-pub fn coarse_planar(fine: &Level, p: &SparseRows, coarse: usize) -> Option<Planar> {
+/// `None` when `fine` carries none. `children`: kn from the growth of the normal spread over the
+/// children ([`KnNoise::Children`]).
+pub fn coarse_planar(
+    fine: &Level,
+    p: &SparseRows,
+    coarse: usize,
+    children: bool,
+) -> Option<Planar> {
     let pl = fine.planar.as_ref()?;
     let mut acc = vec![[0.0f64; 16]; coarse];
+    // Per coarse node: Σ w·D, Σ w·S and Σ w of its children.
+    let mut kids = vec![[0.0f64; 3]; if children { coarse } else { 0 }];
     for i in 0..fine.len() {
         let m: [f64; 15] = std::array::from_fn(|a| match a {
             0..=5 => pl.t[i][a],
@@ -288,9 +328,16 @@ pub fn coarse_planar(fine: &Level, p: &SparseRows, coarse: usize) -> Option<Plan
         let (cs, ps) = p.row(i);
         for (&k, &p_ik) in cs.iter().zip(ps) {
             accumulate(&mut acc[k as usize], p_ik * a, &m);
+            if let Some(kid) = kids.get_mut(k as usize) {
+                let w = p_ik * a;
+                kid[0] += w * pl.d[i];
+                kid[1] += w * pl.spread[i];
+                kid[2] += w;
+            }
         }
     }
-    Some(finish_planar(acc, Floor::Value(pl.d_floor)))
+    let kids = children.then_some(kids);
+    Some(finish_planar(acc, Floor::Value(pl.d_floor), kids))
 }
 
 /// The normal-spread floor of kn: measured on this level, or carried from the level below.
@@ -303,7 +350,8 @@ enum Floor {
 
 /// Normalises the sums and derives what the factors read: n̄ (principal eigenvector of T), the
 /// surface variation r(C) and kn = √(max(D − D₀, 0) / (l1 + l2)) with D = 1 − λmax(T)/tr T (§3.5)
-/// and D₀ the floor.
+/// and D₀ the floor, or with `kids` (per node Σ w·D, Σ w·S, Σ w of its children, S = l1 + l2)
+/// kn = √(max(D − D̄, 0) / max(S − S̄, [`CHILDREN_MIN_GROWTH`] · S)) ([`KnNoise::Children`]).
 ///
 /// Without a floor, a flat patch of noisy normals has D ≈ the normals' noise whatever its size,
 /// so its kn ∝ 1/√size: two pieces of one plane differ in kn by their sizes, and a strong fK
@@ -311,7 +359,7 @@ enum Floor {
 /// of D at the first level carrying these moments, level 3 by default) takes that noise out. It
 /// also takes out the curvature a level-3 aggregate sees, so on a noise-free sphere kn falls
 /// below 1/R; that is why it is an option.
-fn finish_planar(sums: Vec<Sums>, floor: Floor) -> Planar {
+fn finish_planar(sums: Vec<Sums>, floor: Floor, kids: Option<Vec<[f64; 3]>>) -> Planar {
     // Per node: T, X1, X2, n̄, r, D, l1 + l2, area.
     type Node = ([f64; 6], [f64; 3], [f64; 6], [f64; 3], f64, f64, f64, f64);
     let per: Vec<Node> = sums
@@ -354,12 +402,21 @@ fn finish_planar(sums: Vec<Sums>, floor: Floor) -> Planar {
         ..Default::default()
     };
     let (mut kn_sum, mut area_sum) = (0.0, 0.0);
-    for (t, x1, x2, normal, r, d, spread, area) in per {
-        let kn = if spread > 0.0 {
-            ((d - d_floor).max(0.0) / spread).sqrt()
-        } else {
-            0.0
+    for (k, (t, x1, x2, normal, r, d, spread, area)) in per.into_iter().enumerate() {
+        let kn = match kids.as_ref().map(|kids| kids[k]) {
+            Some([dw, sw, w]) if w > 0.0 => {
+                let growth = (spread - sw / w).max(CHILDREN_MIN_GROWTH * spread);
+                if growth > 0.0 {
+                    ((d - dw / w).max(0.0) / growth).sqrt()
+                } else {
+                    0.0
+                }
+            }
+            _ if spread > 0.0 => ((d - d_floor).max(0.0) / spread).sqrt(),
+            _ => 0.0,
         };
+        out.d.push(d);
+        out.spread.push(spread);
         out.t.push(t);
         out.x1.push(x1);
         out.x2.push(x2);

@@ -329,13 +329,15 @@ pub struct HierarchyArgs {
     /// difference (0 turns fr off). Default 10.
     #[arg(long, value_name = "NU", allow_negative_numbers = true)]
     pub nu_r: Option<f64>,
-    /// With --multiscale aggregate: subtract this quantile (e.g. 0.5, the median) of the
-    /// aggregates' normal spread at the first level that measures it (level 3) from every
-    /// aggregate's before its normal-spread curvature is taken. Noisy normals give any flat patch
-    /// a spread, so without it a plane's pieces differ by their sizes and fK cuts them apart; it
-    /// also removes some real curvature on scenes that are curved everywhere. Off by default.
-    #[arg(long, value_name = "Q", allow_negative_numbers = true)]
-    pub kn_floor: Option<f64>,
+    /// With --multiscale aggregate: take the normals' noise out of the aggregates'
+    /// normal-spread curvature. Noisy normals give any flat patch a spread, so without it a
+    /// plane's pieces differ by their sizes and fK cuts them apart. A number Q in [0, 1]
+    /// subtracts that quantile (e.g. 0.5, the median) of the spread at the first level that
+    /// measures it (level 3) from every aggregate's, which also removes some real curvature on
+    /// scenes curved everywhere; `children` measures how the spread grows from an aggregate's
+    /// children to itself, which curvature does and noise does not. Off by default.
+    #[arg(long, value_name = "Q|children", allow_negative_numbers = true)]
+    pub kn_floor: Option<String>,
     /// For piecewise-planar scenes (buildings, rooms, CAD): also compare neighbouring aggregates'
     /// mean normals and how planar their union is (ALGORITHM.md §3.4), from level 2, so facets
     /// split along their edges. The paper's curvature statistics alone do not split planes.

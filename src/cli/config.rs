@@ -160,7 +160,7 @@ fn check(name: &'static str, ok: bool, reason: impl FnOnce() -> String) -> Resul
 /// Any parameter outside its range (negative α, s1 ≥ s2, δ1 outside (0, 0.5), ...), with which
 /// and why.
 pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
-    use crate::aggregate::stats::{Rescale, ShapeFactors};
+    use crate::aggregate::stats::{KnNoise, Rescale, ShapeFactors};
     use crate::extract::{detect, refine};
     let features = features(&args.base)?;
     let h = &args.hierarchy;
@@ -207,11 +207,17 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
     check("--max-energy", h.max_energy > 0.0, || {
         format!("{} must be > 0", h.max_energy)
     })?;
-    if let Some(q) = h.kn_floor {
-        check("--kn-floor", (0.0..=1.0).contains(&q), || {
-            format!("{q} must be a quantile in [0, 1]")
-        })?;
-    }
+    let kn_noise = match h.kn_floor.as_deref() {
+        None => KnNoise::None,
+        Some("children") => KnNoise::Children,
+        Some(v) => {
+            let q = v.parse::<f64>().ok().filter(|q| (0.0..=1.0).contains(q));
+            check("--kn-floor", q.is_some(), || {
+                format!("{v} must be a quantile in [0, 1] or `children`")
+            })?;
+            KnNoise::Quantile(q.unwrap_or_default())
+        }
+    };
     if let Some(r) = h.max_relative {
         check("--max-relative", r.is_finite() && r > 0.0, || {
             format!("{r} must be > 0")
@@ -292,7 +298,7 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
                 RescaleArg::Paper => Rescale::Paper(factors),
                 RescaleArg::None => Rescale::None,
             },
-            kn_floor: h.kn_floor,
+            kn_noise,
             ..Default::default()
         },
         seeds: match h.seeds {
