@@ -3,7 +3,8 @@
 # touching parts with ground truth (`hagg generate ... --falloff --layout`, property `part`), runs
 # `hagg segment` with the defaults (plus $SEGMENT_ARGS), scores the `label` partition with `hagg
 # score`, and prints one row per cell: adjusted Rand index and parts found (best IoU >= 0.9), each
-# as the median / worst over the scenes of that cell.
+# as the median / worst over the scenes of that cell; then one line of means over the cells (the
+# figures the README quotes for each option).
 #
 #   scripts/sweep.sh                                 # the default grid (a few minutes on 2 cores)
 #   SIZES="25000 100000" NOISES="0.001" scripts/sweep.sh
@@ -26,7 +27,9 @@ mkdir -p "$OUT"
 # Per-run scratch files, so sweeps with different options can share $OUT (and its scenes).
 seg="$OUT/seg-$$.ply"
 score="$OUT/score-$$.json"
-trap 'rm -f "$seg" "$score"' EXIT
+cells="$OUT/cells-$$.txt"
+trap 'rm -f "$seg" "$score" "$cells"' EXIT
+: > "$cells"
 if [ -z "${HAGG:-}" ]; then
   cargo build --release --quiet
   HAGG=target/release/hagg
@@ -70,7 +73,19 @@ secs = [float(r[3]) for r in rows]
 frac = sorted(found, key=lambda f: f[0] / f[1])
 med = frac[(len(frac) - 1) // 2]
 print(f'| $n | $noise | $falloff | {statistics.median(ari):.3f} | {min(ari):.3f} | {med[0]}/{med[1]} | {frac[0][0]}/{frac[0][1]} | {statistics.median(secs):.2f} |')
-"
+" | tee -a "$cells"
     done
   done
 done
+# The figures the README quotes per option: means over the cells of the median and the worst ARI,
+# and the sum over the cells of the median parts found.
+python3 - "$cells" <<'PY'
+import sys
+rows = [[c.strip() for c in l.split('|')[1:-1]] for l in open(sys.argv[1]) if l.startswith('|')]
+if rows:
+    n = len(rows)
+    ari = sum(float(r[3]) for r in rows) / n
+    worst = sum(float(r[4]) for r in rows) / n
+    parts = sum(int(r[5].split('/')[0]) for r in rows)
+    print(f'\n{n} cells: mean ARI {ari:.3f}, mean worst ARI {worst:.3f}, parts found {parts}')
+PY
