@@ -32,8 +32,9 @@ pub enum SeedRule {
 }
 
 /// Which aggregates become seeds for being salient (ALGORITHM.md §13 item 4): an aggregate that
-/// detection would report as a part (Γ < `gamma`, Γᶜ < `contrast`, area within
-/// [`min_area`, `max_area`] of the level's total) stays a node of the next level.
+/// detection would report as a part (its `rule` on Γ and Γᶜ, area within [`min_area`,
+/// `max_area`] of the total, the optional relative boundary) stays a node of the next level.
+/// Detection applies this same test ([`SalientSeeds::passes`]).
 ///
 /// Without it, a part once formed is all coupled to the one aggregate around it, so the coupling
 /// test never makes it a seed, and the next level merges it with its surroundings: at the top of
@@ -51,13 +52,11 @@ pub enum SeedRule {
 /// level, and those pieces then pass detection (Γ ≈ 0.001 at level 9 for 28% of a uniform slab).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SalientSeeds {
-    /// Γ must be below this (+∞: no condition).
-    pub gamma: f64,
-    /// Γᶜ must be below this (+∞: no condition).
-    pub contrast: f64,
-    /// Smallest area, as a fraction of the level's total.
+    /// The energy condition on Γ and Γᶜ.
+    pub rule: super::saliency::Rule,
+    /// Smallest area, as a fraction of the total.
     pub min_area: f64,
-    /// Largest area, as a fraction of the level's total.
+    /// Largest area, as a fraction of the total.
     pub max_area: f64,
     /// Mean boundary coupling below this fraction of the level's other boundaries'
     /// ([`relative_boundary`](super::saliency::relative_boundary)); `None`: no condition.
@@ -65,28 +64,29 @@ pub struct SalientSeeds {
 }
 
 impl SalientSeeds {
-    /// True when aggregate `k` of `level` (a coarse level: level 0 has no internal weights and
-    /// nothing is salient there) passes.
+    /// Aggregate `k`'s saliency when it passes (the area window against `total_area`, the rule,
+    /// the relative boundary), `None` otherwise; detection reports the same aggregates. Level 0
+    /// has no internal weights, and nothing is salient there.
     /// `sums`: the level's [`boundary_sums`](super::saliency::boundary_sums), present when
     /// `max_relative` is.
-    pub fn holds(
+    pub fn passes(
         &self,
         level: &Level,
         k: usize,
         total_area: f64,
         sums: Option<(f64, f64)>,
-    ) -> bool {
+    ) -> Option<super::saliency::Saliency> {
         if level.internal.is_empty() {
-            return false;
+            return None;
         }
         let a = level.area_at(k) / total_area;
         if a < self.min_area || a > self.max_area {
-            return false;
+            return None;
         }
         let s = super::saliency::saliency(level, k);
-        s.gamma < self.gamma
-            && s.contrast < self.contrast
-            && super::saliency::relative_passes(level, k, self.max_relative, sums)
+        (self.rule.passes(&s)
+            && super::saliency::relative_passes(level, k, self.max_relative, sums))
+        .then_some(s)
     }
 }
 
@@ -131,7 +131,7 @@ pub fn select_seeds(level: &Level, order_key: &[u64], params: &CoarsenParams) ->
                 .map(|_| super::saliency::boundary_sums(level));
             (0..n)
                 .into_par_iter()
-                .map(|k| keep.holds(level, k, total, sums))
+                .map(|k| keep.passes(level, k, total, sums).is_some())
                 .collect()
         }
         _ => vec![false; n],
@@ -266,8 +266,10 @@ mod tests {
         );
         let keep = CoarsenParams {
             keep_salient: Some(SalientSeeds {
-                gamma: 0.05,
-                contrast: 0.3,
+                rule: crate::aggregate::saliency::Rule::Both {
+                    gamma: 0.05,
+                    contrast: 0.3,
+                },
                 min_area: 0.01,
                 max_area: 0.3,
                 max_relative: None,

@@ -32,6 +32,58 @@ pub fn saliency(level: &Level, k: usize) -> Saliency {
     Saliency { gamma, contrast }
 }
 
+/// The energy condition.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rule {
+    /// Γ < gamma and Γᶜ < contrast (the spec's default: 0.05 and 0.30).
+    Both {
+        /// τ_Γ.
+        gamma: f64,
+        /// τ_c.
+        contrast: f64,
+    },
+    /// The paper's Γ < τ_Γ alone.
+    Gamma(f64),
+    /// Γᶜ < τ_c alone.
+    Contrast(f64),
+}
+
+/// The fine graph's mean degree the default τ_Γ was calibrated on: the symmetric 20-NN graph.
+pub const REFERENCE_DEGREE: f64 = 22.0;
+
+impl Rule {
+    /// The rule with τ_Γ scaled by [`REFERENCE_DEGREE`] / `mean_degree` (Γᶜ, a ratio of means,
+    /// needs no scaling). Γ = cut / (½ I) sums couplings, and a graph of lower degree has
+    /// proportionally less internal weight per boundary edge: on the elephant's cotangent mesh
+    /// graph (degree 6) the legs, trunk and ears sit at Γ 0.09–0.2, on the 20-NN graph of the same
+    /// vertices at 0.02–0.07, and the unscaled 0.05 detected nothing on any of the three meshes.
+    pub fn for_degree(self, mean_degree: f64) -> Rule {
+        let scale = if mean_degree > 0.0 {
+            REFERENCE_DEGREE / mean_degree
+        } else {
+            1.0
+        };
+        match self {
+            Rule::Both { gamma, contrast } => Rule::Both {
+                gamma: gamma * scale,
+                contrast,
+            },
+            Rule::Gamma(t) => Rule::Gamma(t * scale),
+            Rule::Contrast(t) => Rule::Contrast(t),
+        }
+    }
+
+    /// True when `s` passes.
+    pub fn passes(&self, s: &Saliency) -> bool {
+        match *self {
+            Rule::Both { gamma, contrast } => s.gamma < gamma && s.contrast < contrast,
+            Rule::Gamma(t) => s.gamma < t,
+            Rule::Contrast(t) => s.contrast < t,
+        }
+    }
+}
+
 /// Σ_k cut_k and Σ_k cut count_k over `level`: the level's boundary coupling and its count, every
 /// boundary counted from both sides.
 pub fn boundary_sums(level: &Level) -> (f64, f64) {

@@ -1,72 +1,17 @@
 //! Salient-aggregate detection (ALGORITHM.md §2.7).
 
-use crate::aggregate::saliency::{boundary_sums, relative_passes, saliency, Saliency};
+use crate::aggregate::saliency::{boundary_sums, Saliency};
 use crate::aggregate::Pyramid;
-
-/// The energy condition.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Rule {
-    /// Γ < gamma and Γᶜ < contrast (the spec's default: 0.05 and 0.30).
-    Both {
-        /// τ_Γ.
-        gamma: f64,
-        /// τ_c.
-        contrast: f64,
-    },
-    /// The paper's Γ < τ_Γ alone.
-    Gamma(f64),
-    /// Γᶜ < τ_c alone.
-    Contrast(f64),
-}
-
-/// The fine graph's mean degree the default τ_Γ was calibrated on: the symmetric 20-NN graph.
-pub const REFERENCE_DEGREE: f64 = 22.0;
-
-impl Rule {
-    /// The rule with τ_Γ scaled by [`REFERENCE_DEGREE`] / `mean_degree` (Γᶜ, a ratio of means,
-    /// needs no scaling). Γ = cut / (½ I) sums couplings, and a graph of lower degree has
-    /// proportionally less internal weight per boundary edge: on the elephant's cotangent mesh
-    /// graph (degree 6) the legs, trunk and ears sit at Γ 0.09–0.2, on the 20-NN graph of the same
-    /// vertices at 0.02–0.07, and the unscaled 0.05 detected nothing on any of the three meshes.
-    pub fn for_degree(self, mean_degree: f64) -> Rule {
-        let scale = if mean_degree > 0.0 {
-            REFERENCE_DEGREE / mean_degree
-        } else {
-            1.0
-        };
-        match self {
-            Rule::Both { gamma, contrast } => Rule::Both {
-                gamma: gamma * scale,
-                contrast,
-            },
-            Rule::Gamma(t) => Rule::Gamma(t * scale),
-            Rule::Contrast(t) => Rule::Contrast(t),
-        }
-    }
-
-    /// True when `s` passes.
-    pub fn passes(&self, s: &Saliency) -> bool {
-        match *self {
-            Rule::Both { gamma, contrast } => s.gamma < gamma && s.contrast < contrast,
-            Rule::Gamma(t) => s.gamma < t,
-            Rule::Contrast(t) => s.contrast < t,
-        }
-    }
-}
+// The energy condition lives beside Γ and Γᶜ, so detection and the pyramid's salient seeds share
+// one test; it is part of detection's API.
+pub use crate::aggregate::saliency::{Rule, REFERENCE_DEGREE};
 
 impl DetectParams {
-    /// The same test as [`SalientSeeds`](crate::aggregate::coarsen::SalientSeeds), for the
-    /// pyramid: the aggregates this would detect stay seeds.
+    /// The detection test (rule, area window, relative boundary) as the pyramid applies it:
+    /// with `--seeds salient` the aggregates it passes stay seeds.
     pub fn salient_seeds(&self) -> crate::aggregate::coarsen::SalientSeeds {
-        let (gamma, contrast) = match self.rule {
-            Rule::Both { gamma, contrast } => (gamma, contrast),
-            Rule::Gamma(t) => (t, f64::INFINITY),
-            Rule::Contrast(t) => (f64::INFINITY, t),
-        };
         crate::aggregate::coarsen::SalientSeeds {
-            gamma,
-            contrast,
+            rule: self.rule,
             min_area: self.min_area,
             max_area: self.max_area,
             max_relative: self.max_relative,
@@ -124,21 +69,17 @@ pub struct Candidate {
 /// saliency of all aggregates per level for calibration.
 pub fn detect(pyramid: &Pyramid, params: &DetectParams) -> Vec<Candidate> {
     let total = pyramid.levels[0].total_area();
+    let test = params.salient_seeds();
     let mut out = Vec::new();
     for (s, level) in pyramid.levels.iter().enumerate().skip(1) {
         let sums = params.max_relative.map(|_| boundary_sums(level));
         for k in 0..level.len() {
-            let frac = level.area_at(k) / total;
-            if frac < params.min_area || frac > params.max_area {
-                continue;
-            }
-            let sal = saliency(level, k);
-            if params.rule.passes(&sal) && relative_passes(level, k, params.max_relative, sums) {
+            if let Some(sal) = test.passes(level, k, total, sums) {
                 out.push(Candidate {
                     level: s,
                     node: k as u32,
                     saliency: sal,
-                    area_fraction: frac,
+                    area_fraction: level.area_at(k) / total,
                 });
             }
         }
