@@ -529,8 +529,11 @@ pub struct SegmentConfig {
     /// How the points no feature claims are labelled.
     pub rest: crate::extract::partition::Rest,
     /// With [`Rest::Aggregates`](crate::extract::partition::Rest): the level whose aggregates
-    /// label the points no feature claims (`None`: the top level).
+    /// label the points no feature claims (`None`: the top level); with `Rest::Planes`, the
+    /// level they start from (`None`: the coarsest level with at least 1/s1 aggregates).
     pub partition_level: Option<usize>,
+    /// With `Rest::Planes`: when two neighbouring segments are one plane.
+    pub planes: crate::extract::planes::PlaneMerge,
     /// Levels to write as `level_<m>` partitions.
     pub output_levels: Vec<usize>,
 }
@@ -577,6 +580,8 @@ pub struct Segmentation {
     pub masks: Vec<Vec<u32>>,
     /// The detection rule as applied (τ_Γ scaled to the fine graph's degree).
     pub detect: crate::extract::detect::DetectParams,
+    /// With `Rest::Planes`: the level the merge started from and what it did.
+    pub plane_merge: Option<crate::extract::planes::PlaneMergeReport>,
     /// Seconds per stage of the hierarchy.
     pub timings: Vec<Timing>,
 }
@@ -657,18 +662,48 @@ pub fn segment(
     }
     drop(interp_t);
     laps.lap("detect+refine");
-    // `label` with connected rest pieces reads the fine graph, the couplings' last use; the
-    // other outputs need P only.
-    let connected_label = (config.rest == partition::Rest::Connected).then(|| {
-        let l0 = &pyramid.levels[0];
-        partition::labels_connected(
-            &found,
-            delta2,
-            (&l0.coupling.offsets[..], &l0.coupling.cols[..]),
-            |i| l0.area_at(i),
-            config.detect.min_area * total,
-        )
-    });
+    // `label` with connected rest pieces or planes reads the fine graph, the couplings' last
+    // use; the other outputs need P only.
+    let mut plane_merge = None;
+    let graph_label = match config.rest {
+        partition::Rest::Aggregates => None,
+        partition::Rest::Connected => {
+            let l0 = &pyramid.levels[0];
+            Some(partition::labels_connected(
+                &found,
+                delta2,
+                (&l0.coupling.offsets[..], &l0.coupling.cols[..]),
+                |i| l0.area_at(i),
+                config.detect.min_area * total,
+            ))
+        }
+        partition::Rest::Planes => {
+            // Each aggregate of the starting level is smaller than the smallest part on average.
+            let level = config.partition_level.map_or_else(
+                || {
+                    (0..=pyramid.top())
+                        .rev()
+                        .find(|&m| pyramid.levels[m].len() as f64 * config.detect.min_area >= 1.0)
+                        .unwrap_or(0)
+                },
+                |m| m.min(pyramid.top()),
+            );
+            let l0 = &pyramid.levels[0];
+            let aggregate = pyramid.hard_assignment(level);
+            let claimed = partition::labels(l0.len(), &found, delta2, &aggregate);
+            let (label, report) = crate::extract::planes::partition(
+                &claimed,
+                &aggregate,
+                (&l0.coupling.offsets[..], &l0.coupling.cols[..]),
+                &l0.centroid,
+                |i| l0.area_at(i),
+                &config.planes,
+                crate::extract::planes::SLIVER_OF_S1 * config.detect.min_area * total,
+            );
+            plane_merge = Some(crate::extract::planes::PlaneMergeReport { level, ..report });
+            Some(label)
+        }
+    };
     pyramid.drop_couplings();
     features.xyz = std::mem::take(&mut pyramid.levels[0].centroid);
     if features.geometry.normals.is_empty() {
@@ -680,7 +715,7 @@ pub fn segment(
         .unwrap_or(pyramid.top())
         .min(pyramid.top());
     let feature = partition::feature_of(n, &found, delta2);
-    let label = match connected_label {
+    let label = match graph_label {
         Some(l) => l,
         None => partition::labels(n, &found, delta2, &pyramid.hard_assignment(m)),
     };
@@ -754,6 +789,7 @@ pub fn segment(
         label,
         level_labels,
         detect: detect_params,
+        plane_merge,
         timings: laps.timings,
     }
 }

@@ -458,6 +458,11 @@ fn bad_hierarchy_parameters_are_refused() {
         (vec!["--shape-from", "0"], "--shape-from"),
         (vec!["--multiscale", "curvature", "--nu-r", "3"], "--nu-r"),
         (vec!["--partition-level", "3"], "--partition-level"),
+        (
+            vec!["--planar", "--plane-flatness", "0"],
+            "--plane-flatness",
+        ),
+        (vec!["--planar", "--plane-angle", "100"], "--plane-angle"),
         (vec!["--max-relative", "0"], "--max-relative"),
         (vec!["--kn-floor", "2"], "--kn-floor"),
         (vec!["--kn-floor", "kids"], "--kn-floor"),
@@ -790,4 +795,56 @@ fn the_kn_floor_takes_normal_noise_out_of_a_planes_curvature() {
         children[1] < 0.4 * without[1] && children[2] < 0.2 * without[2],
         "median kn {without:?} plain, {children:?} from the children"
     );
+}
+
+/// `--planar` on the building scan (ISSUE: ARI ≥ 0.6 against `segment_index`; PCL's region
+/// growing tuned by hand: 0.30). Its planes come out of the hierarchy in pieces; `--rest planes`
+/// (the `--planar` default) merges them (measured: 0.758, and 0.428 with `--rest connected`).
+#[test]
+fn planar_building_scan_is_split_into_its_planes() {
+    let dir = tempdir("building");
+    let (out, report) = (dir.join("o.ply"), dir.join("r.json"));
+    let input = sample("building.ply");
+    let ari = |rest: &str| {
+        let (code, _, err) = run(&[
+            &"segment",
+            &input,
+            &"-o",
+            &out,
+            &"-q",
+            &"--planar",
+            &"--rest",
+            &rest,
+            &"--report",
+            &report,
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let (code, outp, err) = run(&[
+            &"score",
+            &out,
+            &"--truth",
+            &input,
+            &"--truth-property",
+            &"segment_index",
+            &"--ignore",
+            &"-1",
+            &"--json",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let s: serde_json::Value = serde_json::from_str(&outp).unwrap();
+        s["ari"].as_f64().unwrap()
+    };
+    let connected = ari("connected");
+    let planes = ari("planes");
+    assert!(
+        planes >= 0.7 && planes > connected + 0.1,
+        "ARI {planes} planes, {connected} connected"
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let merge = &r["plane_merge"];
+    assert!(merge["merges"].as_u64().unwrap() > 0, "{merge}");
+    // 19 planes in the truth; the merge leaves tens of segments, not hundreds.
+    let segments = r["segments"].as_u64().unwrap();
+    assert!((19..=60).contains(&segments), "{segments} segments");
 }

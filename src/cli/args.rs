@@ -351,13 +351,27 @@ pub struct HierarchyArgs {
     pub levels: Vec<usize>,
     /// How points no part claims are labelled: connected (each connected piece of what is left
     /// once the parts are cut out is one segment; pieces smaller than --s1 join their
-    /// neighbour) or aggregates (their aggregate at --partition-level).
-    #[arg(long, value_enum, default_value_t = RestArg::Connected)]
-    pub rest: RestArg,
+    /// neighbour), aggregates (their aggregate at --partition-level), or planes (their
+    /// aggregate at the coarsest level with at least 1/s1 aggregates, then neighbouring
+    /// segments, parts included, merge while their union is a plane: see --plane-flatness and
+    /// --plane-angle). Default: connected; planes with --planar.
+    #[arg(long, value_enum)]
+    pub rest: Option<RestArg>,
     /// With --rest aggregates: the level whose aggregates label the points no part claims
-    /// (default: the top level).
+    /// (default: the top level). With --rest planes: the level the merging starts from
+    /// (default: the coarsest level with at least 1/s1 aggregates).
     #[arg(long, value_name = "M")]
     pub partition_level: Option<usize>,
+    /// With --rest planes: two neighbouring segments merge only while their union's rms
+    /// thickness is at most F times its rms width in its narrower direction (√(λ0/λ1) of its
+    /// covariance). Relative to the union's size, so thick real walls (windows, recesses,
+    /// noise) merge and two planes meeting at an edge do not.
+    #[arg(long, default_value_t = 0.2, value_name = "F")]
+    pub plane_flatness: f64,
+    /// With --rest planes: and only while their plane normals differ by at most this many
+    /// degrees (stops a wide wall from absorbing a narrow perpendicular ledge).
+    #[arg(long, default_value_t = 60.0, value_name = "DEGREES")]
+    pub plane_angle: f64,
 }
 
 /// A level index, or `all` (every level: `usize::MAX`).
@@ -377,6 +391,8 @@ pub enum RestArg {
     Connected,
     /// Aggregates of one level of the hierarchy.
     Aggregates,
+    /// Aggregates smaller than the smallest part, merged with their neighbours into planes.
+    Planes,
 }
 
 /// Seed rules.

@@ -269,10 +269,27 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
         // fN and fR on top of whichever statistics were chosen.
         factors.extend(Rescale::planar_factors());
     }
-    if h.partition_level.is_some() && h.rest != RestArg::Aggregates {
+    let rest = h.rest.unwrap_or(if h.planar {
+        RestArg::Planes
+    } else {
+        RestArg::Connected
+    });
+    if h.partition_level.is_some() && rest == RestArg::Connected {
         return Err(Error::Parameter {
             name: "--partition-level",
-            reason: "applies to --rest aggregates only".into(),
+            reason: "applies to --rest aggregates or planes only".into(),
+        });
+    }
+    if !(h.plane_flatness > 0.0 && h.plane_flatness.is_finite()) {
+        return Err(Error::Parameter {
+            name: "--plane-flatness",
+            reason: format!("must be a positive number, got {}", h.plane_flatness),
+        });
+    }
+    if !(0.0..=90.0).contains(&h.plane_angle) {
+        return Err(Error::Parameter {
+            name: "--plane-angle",
+            reason: format!("must be between 0 and 90 degrees, got {}", h.plane_angle),
         });
     }
     if h.planar && h.rescale == RescaleArg::None {
@@ -326,11 +343,16 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             },
             ..Default::default()
         },
-        rest: match h.rest {
+        rest: match rest {
             RestArg::Connected => crate::extract::partition::Rest::Connected,
             RestArg::Aggregates => crate::extract::partition::Rest::Aggregates,
+            RestArg::Planes => crate::extract::partition::Rest::Planes,
         },
         partition_level: h.partition_level,
+        planes: crate::extract::planes::PlaneMerge {
+            flatness: h.plane_flatness,
+            max_angle: h.plane_angle,
+        },
         output_levels: h.levels.clone(),
     })
 }

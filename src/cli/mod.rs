@@ -336,6 +336,8 @@ struct SegmentJson<'a> {
     detection_applied: &'a crate::extract::detect::DetectParams,
     salient_features: &'a [pipeline::FeatureReport],
     segments: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    plane_merge: Option<crate::extract::planes::PlaneMergeReport>,
     hierarchy_timings: &'a [pipeline::Timing],
     renamed_properties: &'a [(String, String)],
     output_format: &'a str,
@@ -390,6 +392,7 @@ fn segment(a: &SegmentArgs, quiet: bool) -> Result<()> {
             detection_applied: &seg.detect,
             salient_features: &seg.detected,
             segments,
+            plane_merge: seg.plane_merge,
             hierarchy_timings: &seg.timings,
             renamed_properties: &summary.renamed,
             output_format: &summary.format,

@@ -52,6 +52,10 @@ pub enum Rest {
     /// the smallest part (s1) join the neighbouring segment they share the most edges with.
     #[default]
     Connected,
+    /// By their aggregate at the coarsest level with at least 1/s1 aggregates (or the partition
+    /// level when set); then neighbouring segments, features included, merge while their union
+    /// is a plane ([`super::planes`]). The default with `--planar`.
+    Planes,
 }
 
 /// Provisional label per node: features in order of increasing Γᶜ (then id) claim their
@@ -78,7 +82,7 @@ fn claims(n: usize, features: &[Feature], delta2: f64) -> (Vec<u64>, u64) {
 }
 
 /// Dense ids 0.. ordered by decreasing segment size (ties: by the segment's smallest node).
-fn densify(provisional: Vec<u64>) -> Vec<i32> {
+pub(crate) fn densify(provisional: Vec<u64>) -> Vec<i32> {
     let mut stats: std::collections::BTreeMap<u64, (usize, usize)> =
         std::collections::BTreeMap::new();
     for (i, &p) in provisional.iter().enumerate() {

@@ -1,0 +1,593 @@
+//! `--rest planes` (the `--planar` default) [R]: neighbouring segments merge while their union
+//! stays a plane.
+//!
+//! On a piecewise-planar scan the hierarchy finds a large plane as several salient pieces (each
+//! aggregate's boundary to the next piece of the same plane is weak, so its Γᶜ is small), and
+//! the connected rest of the surface joins planes that meet at an edge. Here the points no
+//! feature claims take their aggregate at the coarsest level that still has 1/s1 aggregates
+//! (each smaller than the smallest part), and then segments, features included, merge greedily:
+//! the pair whose union's thickness grows least over the pair's pooled thickness first, while
+//! - their plane normals differ by at most `max_angle`, and
+//! - the union is flat: √(λ₀/λ₁) ≤ `flatness`, with λ₀ ≤ λ₁ ≤ λ₂ the eigenvalues of the union's
+//!   area-weighted covariance (its rms thickness over its rms width in its narrower direction).
+//!
+//! The flatness test is relative to the union's extent, so it holds for thick real walls
+//! (windows, recesses, noise) and still refuses two planes meeting at an edge. Measured on
+//! `building.ply` (ARI against `segment_index`, full file and three 70% subsamples):
+//! flatness 0.2 with angle 60° gives 0.76–0.79; without the angle test a wide wall absorbs
+//! narrow perpendicular ledges (0.72–0.74); the plane-fit residual against an absolute noise
+//! scale (a multiple of the median k-NN plane residual) merges too little on thick walls (≤ 0.53).
+//!
+//! Complexity: O(E) to find the segments' contacts, then O(C log C) for C contacts (a heap of
+//! candidate merges, stale entries skipped by version); sequential, so the same for any thread
+//! count.
+
+use crate::geometry::eigen::{eigenvalues, eigenvector};
+use crate::math::Vec3;
+use std::cmp::Ordering;
+use std::collections::{BTreeMap, BinaryHeap};
+
+/// After merging, segments below this fraction of the smallest part's area (s1) join their
+/// most-connected neighbour: the slivers a feature's refined boundary cuts off an aggregate.
+/// On `building.ply` 0.01, 0.1 and 0.3 give the same ARI to within 0.004 (full file and three
+/// subsamples) and leave 40, 32 and 26 segments (131 without).
+pub const SLIVER_OF_S1: f64 = 0.1;
+
+/// When two neighbouring segments are one plane.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PlaneMerge {
+    /// Largest √(λ₀/λ₁) of a union (its rms thickness over its narrower rms width).
+    pub flatness: f64,
+    /// Largest angle between the two segments' plane normals, in degrees.
+    pub max_angle: f64,
+}
+
+impl Default for PlaneMerge {
+    fn default() -> Self {
+        PlaneMerge {
+            flatness: 0.2,
+            max_angle: 60.0,
+        }
+    }
+}
+
+/// What the merge did, for the report.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct PlaneMergeReport {
+    /// The level whose aggregates labelled the points no feature claims.
+    pub level: usize,
+    /// Segments before merging (connected pieces of the features' claims and the aggregates).
+    pub segments_before: usize,
+    /// Merges made.
+    pub merges: usize,
+    /// Segments smaller than the smallest part that then joined a neighbour.
+    pub absorbed: usize,
+}
+
+/// Area-weighted moments of a segment, about a common origin.
+#[derive(Debug, Clone, Copy, Default)]
+struct Moments {
+    w: f64,
+    s: [f64; 3],
+    ss: [f64; 6],
+}
+
+impl Moments {
+    fn add_point(&mut self, q: [f64; 3], w: f64) {
+        self.w += w;
+        for (s, x) in self.s.iter_mut().zip(q) {
+            *s += w * x;
+        }
+        self.ss[0] += w * q[0] * q[0];
+        self.ss[1] += w * q[0] * q[1];
+        self.ss[2] += w * q[0] * q[2];
+        self.ss[3] += w * q[1] * q[1];
+        self.ss[4] += w * q[1] * q[2];
+        self.ss[5] += w * q[2] * q[2];
+    }
+
+    fn plus(&self, o: &Moments) -> Moments {
+        let mut m = *self;
+        m.w += o.w;
+        for a in 0..3 {
+            m.s[a] += o.s[a];
+        }
+        for a in 0..6 {
+            m.ss[a] += o.ss[a];
+        }
+        m
+    }
+
+    /// `(λ₀, λ₁, normal)` of the weighted covariance (per unit weight); `None` when the segment
+    /// defines no plane (no weight, or its points are collinear).
+    fn plane(&self) -> Option<(f64, f64, [f64; 3])> {
+        if !(self.w > 0.0) {
+            return None;
+        }
+        let m = [self.s[0] / self.w, self.s[1] / self.w, self.s[2] / self.w];
+        let c = [
+            self.ss[0] / self.w - m[0] * m[0],
+            self.ss[1] / self.w - m[0] * m[1],
+            self.ss[2] / self.w - m[0] * m[2],
+            self.ss[3] / self.w - m[1] * m[1],
+            self.ss[4] / self.w - m[1] * m[2],
+            self.ss[5] / self.w - m[2] * m[2],
+        ];
+        let ev = eigenvalues(&c);
+        if !(ev[1] > 1e-12 * ev[2]) {
+            return None;
+        }
+        let n = eigenvector(&c, ev[0])?;
+        Some((ev[0].max(0.0), ev[1], n))
+    }
+}
+
+/// A candidate merge, ordered so that the heap pops the smallest thickness growth first (ties:
+/// the smaller pair of segment ids).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Candidate {
+    growth: f64,
+    a: u32,
+    b: u32,
+    version: (u32, u32),
+}
+
+impl Eq for Candidate {}
+
+impl Ord for Candidate {
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.growth
+            .total_cmp(&self.growth)
+            .then(o.a.cmp(&self.a))
+            .then(o.b.cmp(&self.b))
+    }
+}
+
+impl PartialOrd for Candidate {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+/// The `--rest planes` partition: the segments of `claimed` (the features' claims, with
+/// `aggregate` for the rest) cut by `aggregate` (the starting level's aggregate of every node:
+/// a feature found on a planar scan may straddle an edge), split into connected pieces, merged
+/// into planes by `params`, and the pieces then below `sliver_area` joined to a neighbour.
+/// Returns the labels (dense, by decreasing size) and what was done (`level` left 0).
+pub fn partition(
+    claimed: &[i32],
+    aggregate: &[u32],
+    graph: (&[usize], &[u32]),
+    xyz: &[Vec3],
+    weight: impl Fn(usize) -> f64 + Copy,
+    params: &PlaneMerge,
+    sliver_area: f64,
+) -> (Vec<i32>, PlaneMergeReport) {
+    let mut label = super::partition::densify(
+        claimed
+            .iter()
+            .zip(aggregate)
+            .map(|(&c, &a)| ((c as u64) << 32) | a as u64)
+            .collect(),
+    );
+    split_connected(&mut label, graph);
+    let segments_before = label.iter().map(|&l| l as usize + 1).max().unwrap_or(0);
+    let merges = merge(&mut label, graph, xyz, weight, params);
+    let absorbed = absorb_small(&mut label, graph, weight, sliver_area);
+    let report = PlaneMergeReport {
+        level: 0,
+        segments_before,
+        merges,
+        absorbed,
+    };
+    (label, report)
+}
+
+/// Merges neighbouring segments of `label` (dense ids ≥ 0, one per node) while their union is a
+/// plane by `params`; returns the merges made. `label` is rewritten with dense ids ordered by
+/// decreasing segment size (ties: by the segment's smallest node), as the partition's are.
+///
+/// # Parameters
+/// - `(offsets, cols)`: the fine graph, symmetric CSR; two segments are neighbours when an edge
+///   joins them.
+/// - `xyz`: node positions; `weight(i)`: node i's area (its point count for point sets).
+pub fn merge(
+    label: &mut [i32],
+    (offsets, cols): (&[usize], &[u32]),
+    xyz: &[Vec3],
+    weight: impl Fn(usize) -> f64,
+    params: &PlaneMerge,
+) -> usize {
+    let segments = label.iter().map(|&l| l as usize + 1).max().unwrap_or(0);
+    if segments < 2 {
+        return 0;
+    }
+    let origin = xyz[0];
+    let mut moments = vec![Moments::default(); segments];
+    for (i, &l) in label.iter().enumerate() {
+        let q = [
+            (xyz[i][0] - origin[0]) as f64,
+            (xyz[i][1] - origin[1]) as f64,
+            (xyz[i][2] - origin[2]) as f64,
+        ];
+        moments[l as usize].add_point(q, weight(i));
+    }
+    // Neighbouring segments (the edge counts only say who touches whom).
+    let mut contacts: Vec<BTreeMap<u32, u32>> = vec![BTreeMap::new(); segments];
+    for i in 0..label.len() {
+        let li = label[i] as u32;
+        for &j in &cols[offsets[i]..offsets[i + 1]] {
+            let lj = label[j as usize] as u32;
+            if li != lj {
+                *contacts[li as usize].entry(lj).or_default() += 1;
+            }
+        }
+    }
+    let mut version = vec![0u32; segments];
+    let candidate = |moments: &[Moments], version: &[u32], a: u32, b: u32| -> Option<Candidate> {
+        let (a, b) = (a.min(b), a.max(b));
+        let (ma, mb) = (&moments[a as usize], &moments[b as usize]);
+        let (va, _, na) = ma.plane()?;
+        let (vb, _, nb) = mb.plane()?;
+        let d = (na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2]).abs();
+        if d.min(1.0).acos().to_degrees() > params.max_angle {
+            return None;
+        }
+        let u = ma.plus(mb);
+        let (vu, lu, _) = u.plane()?;
+        if vu > params.flatness * params.flatness * lu {
+            return None;
+        }
+        let pooled = (ma.w * va + mb.w * vb) / u.w;
+        let growth = if pooled > 0.0 {
+            (vu / pooled).sqrt()
+        } else if vu == 0.0 {
+            1.0
+        } else {
+            f64::INFINITY
+        };
+        Some(Candidate {
+            growth,
+            a,
+            b,
+            version: (version[a as usize], version[b as usize]),
+        })
+    };
+    let mut heap = BinaryHeap::new();
+    for a in 0..segments as u32 {
+        for &b in contacts[a as usize].keys() {
+            if a < b {
+                heap.extend(candidate(&moments, &version, a, b));
+            }
+        }
+    }
+    let mut into: Vec<u32> = (0..segments as u32).collect();
+    let mut merges = 0;
+    while let Some(c) = heap.pop() {
+        if c.version != (version[c.a as usize], version[c.b as usize]) {
+            continue;
+        }
+        // b joins a (the smaller id), with its moments and its contacts.
+        let (a, b) = (c.a as usize, c.b as usize);
+        moments[a] = moments[a].plus(&moments[b]);
+        moments[b] = Moments::default();
+        into[b] = c.a;
+        version[a] += 1;
+        version[b] += 1;
+        merges += 1;
+        let moved = std::mem::take(&mut contacts[b]);
+        for (&o, &count) in &moved {
+            contacts[o as usize].remove(&c.b);
+            if o != c.a {
+                *contacts[o as usize].entry(c.a).or_default() += count;
+                *contacts[a].entry(o).or_default() += count;
+            }
+        }
+        contacts[a].remove(&c.b);
+        for &o in contacts[a].keys() {
+            heap.extend(candidate(&moments, &version, c.a, o));
+        }
+    }
+    if merges > 0 {
+        let root = |mut s: u32| {
+            while into[s as usize] != s {
+                s = into[s as usize];
+            }
+            s
+        };
+        let provisional: Vec<u64> = label.iter().map(|&l| root(l as u32) as u64).collect();
+        label.copy_from_slice(&super::partition::densify(provisional));
+    }
+    merges
+}
+
+/// Splits every segment of `label` into its connected pieces in the graph (an aggregate a
+/// feature cuts through, or one the interpolation left in pieces, is not one plane); dense ids
+/// as [`merge`] gives them.
+pub fn split_connected(label: &mut [i32], (offsets, cols): (&[usize], &[u32])) {
+    let n = label.len();
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn find(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            let g = parent[parent[x as usize] as usize];
+            parent[x as usize] = g;
+            x = g;
+        }
+        x
+    }
+    for i in 0..n {
+        for &j in &cols[offsets[i]..offsets[i + 1]] {
+            if (j as usize) > i && label[j as usize] == label[i] {
+                let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j));
+                if a != b {
+                    parent[a.max(b) as usize] = a.min(b);
+                }
+            }
+        }
+    }
+    let provisional: Vec<u64> = (0..n as u32).map(|i| find(&mut parent, i) as u64).collect();
+    label.copy_from_slice(&super::partition::densify(provisional));
+}
+
+/// Segments of area below `min_area` (smaller than the smallest part) join the neighbouring
+/// segment they share the most edges with (ties: the smaller id), smallest first, so that a
+/// sliver left between a feature's boundary and an aggregate's ends in one of them; a segment
+/// touching no other stays. Returns how many joined; dense ids as [`merge`] gives them.
+pub fn absorb_small(
+    label: &mut [i32],
+    (offsets, cols): (&[usize], &[u32]),
+    weight: impl Fn(usize) -> f64,
+    min_area: f64,
+) -> usize {
+    let segments = label.iter().map(|&l| l as usize + 1).max().unwrap_or(0);
+    let mut area = vec![0.0f64; segments];
+    for (i, &l) in label.iter().enumerate() {
+        area[l as usize] += weight(i);
+    }
+    let mut contacts: Vec<BTreeMap<u32, u32>> = vec![BTreeMap::new(); segments];
+    for i in 0..label.len() {
+        for &j in &cols[offsets[i]..offsets[i + 1]] {
+            let (li, lj) = (label[i] as u32, label[j as usize] as u32);
+            if li != lj {
+                *contacts[li as usize].entry(lj).or_default() += 1;
+            }
+        }
+    }
+    let mut order: Vec<u32> = (0..segments as u32)
+        .filter(|&s| area[s as usize] < min_area)
+        .collect();
+    order.sort_by(|&a, &b| {
+        area[a as usize]
+            .total_cmp(&area[b as usize])
+            .then(a.cmp(&b))
+    });
+    let mut into: Vec<u32> = (0..segments as u32).collect();
+    let mut joined = 0;
+    for s in order {
+        let Some((&t, _)) = contacts[s as usize]
+            .iter()
+            .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0)))
+        else {
+            continue;
+        };
+        // s joins t: its area and contacts move to t.
+        into[s as usize] = t;
+        area[t as usize] += area[s as usize];
+        joined += 1;
+        let moved = std::mem::take(&mut contacts[s as usize]);
+        for (&o, &count) in &moved {
+            contacts[o as usize].remove(&s);
+            if o != t {
+                *contacts[o as usize].entry(t).or_default() += count;
+                *contacts[t as usize].entry(o).or_default() += count;
+            }
+        }
+    }
+    if joined > 0 {
+        let root = |mut s: u32| {
+            while into[s as usize] != s {
+                s = into[s as usize];
+            }
+            s
+        };
+        let provisional: Vec<u64> = label.iter().map(|&l| root(l as u32) as u64).collect();
+        label.copy_from_slice(&super::partition::densify(provisional));
+    }
+    joined
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A `side` × `side` grid of unit spacing on the plane through `origin` spanned by `u`, `v`
+    /// (4-neighbour edges), appended to `xyz` and `edges`.
+    fn grid(
+        xyz: &mut Vec<Vec3>,
+        edges: &mut Vec<(u32, u32)>,
+        side: usize,
+        origin: [f32; 3],
+        u: [f32; 3],
+        v: [f32; 3],
+    ) -> std::ops::Range<usize> {
+        let start = xyz.len();
+        for r in 0..side {
+            for c in 0..side {
+                let (a, b) = (r as f32, c as f32);
+                xyz.push(std::array::from_fn(|k| origin[k] + a * u[k] + b * v[k]));
+                let i = (start + r * side + c) as u32;
+                if c > 0 {
+                    edges.push((i - 1, i));
+                }
+                if r > 0 {
+                    edges.push((i - side as u32, i));
+                }
+            }
+        }
+        start..xyz.len()
+    }
+
+    fn csr(n: usize, edges: &[(u32, u32)]) -> (Vec<usize>, Vec<u32>) {
+        let mut rows = vec![Vec::new(); n];
+        for &(a, b) in edges {
+            rows[a as usize].push(b);
+            rows[b as usize].push(a);
+        }
+        let mut offsets = vec![0];
+        let mut cols = Vec::new();
+        for mut r in rows {
+            r.sort_unstable();
+            cols.extend(r);
+            offsets.push(cols.len());
+        }
+        (offsets, cols)
+    }
+
+    /// A floor split into four quarter segments, with a wall standing on one edge of it (its own
+    /// two segments): the floor's quarters become one plane, the wall's halves another, and the
+    /// wall never joins the floor.
+    #[test]
+    fn coplanar_pieces_merge_and_a_wall_stays_apart() {
+        let (mut xyz, mut edges) = (Vec::new(), Vec::new());
+        let floor = grid(
+            &mut xyz,
+            &mut edges,
+            20,
+            [0.0; 3],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+        );
+        let wall = grid(
+            &mut xyz,
+            &mut edges,
+            20,
+            [0.0, 19.0, 1.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+        );
+        // The wall's bottom row touches the floor's last row.
+        for c in 0..20u32 {
+            edges.push((19 * 20 + c, wall.start as u32 + c * 20));
+        }
+        let mut label = vec![0i32; xyz.len()];
+        for i in floor.clone() {
+            let (r, c) = ((i - floor.start) / 20, (i - floor.start) % 20);
+            label[i] = (r / 10 * 2 + c / 10) as i32;
+        }
+        for i in wall.clone() {
+            label[i] = 4 + ((i - wall.start) % 20 / 10) as i32;
+        }
+        let (o, c) = csr(xyz.len(), &edges);
+        let merges = merge(&mut label, (&o, &c), &xyz, |_| 1.0, &PlaneMerge::default());
+        assert_eq!(merges, 4, "{label:?}");
+        assert!(floor.clone().all(|i| label[i] == label[floor.start]));
+        assert!(wall.clone().all(|i| label[i] == label[wall.start]));
+        assert_ne!(label[floor.start], label[wall.start]);
+    }
+
+    /// Two parallel 20 × 20 planes one unit apart, touching along a seam, are not one plane at
+    /// flatness 0.01 (their union's rms thickness 0.5 over its narrower rms width 5.8 is 0.087)
+    /// but are at flatness 0.1; an angle limit of 1° lets parallel planes merge.
+    #[test]
+    fn flatness_decides_for_parallel_offset_planes() {
+        let (mut xyz, mut edges) = (Vec::new(), Vec::new());
+        grid(
+            &mut xyz,
+            &mut edges,
+            20,
+            [0.0; 3],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+        );
+        let b = grid(
+            &mut xyz,
+            &mut edges,
+            20,
+            [0.0, 20.0, 1.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+        );
+        for c in 0..20u32 {
+            edges.push((19 * 20 + c, b.start as u32 + c));
+        }
+        let (o, c) = csr(xyz.len(), &edges);
+        let labels: Vec<i32> = (0..xyz.len()).map(|i| (i >= b.start) as i32).collect();
+        let mut strict = labels.clone();
+        let p = PlaneMerge {
+            flatness: 0.01,
+            max_angle: 1.0,
+        };
+        assert_eq!(merge(&mut strict, (&o, &c), &xyz, |_| 1.0, &p), 0);
+        assert_eq!(strict, labels);
+        let mut loose = labels.clone();
+        let p = PlaneMerge {
+            flatness: 0.1,
+            max_angle: 1.0,
+        };
+        assert_eq!(merge(&mut loose, (&o, &c), &xyz, |_| 1.0, &p), 1);
+        assert!(loose.iter().all(|&l| l == 0));
+    }
+
+    /// A segment in two pieces becomes two segments; a sliver (one node) joins the neighbour it
+    /// shares the most edges with, and a segment above the area limit stays.
+    #[test]
+    fn pieces_split_and_slivers_join() {
+        // Path 0-1-2-3-4-5-6 and an extra edge 3-5: labels a a b a a c c.
+        let mut edges: Vec<(u32, u32)> = (0..6).map(|i| (i, i + 1)).collect();
+        edges.push((3, 5));
+        let (o, c) = csr(7, &edges);
+        let mut label = vec![0, 0, 1, 0, 0, 2, 2];
+        split_connected(&mut label, (&o, &c));
+        // Pieces by size: {3,4}, {5,6} and {0,1} of two nodes, {2} of one.
+        assert_ne!(label[0], label[3], "{label:?}");
+        assert_eq!(label[3], label[4]);
+        assert_eq!(label[5], label[6]);
+        let mut l = label.clone();
+        assert_eq!(absorb_small(&mut l, (&o, &c), |_| 1.0, 1.5), 1);
+        // Node 2 touches {0,1} and {3,4} by one edge each: the smaller id wins.
+        let first = label[0].min(label[3]);
+        let winner = if first == label[0] { 0 } else { 3 };
+        assert_eq!(l[2], l[winner], "{l:?}");
+        assert_eq!(l.iter().max(), Some(&2));
+        // With every segment below the limit, all end as one (each touches another).
+        let mut l = label.clone();
+        absorb_small(&mut l, (&o, &c), |_| 1.0, 2.5);
+        assert!(l.iter().all(|&x| x == l[0]), "{l:?}");
+    }
+
+    /// A narrow ledge (40 × 2) standing on a wide floor (40 × 40) is flat enough to pass the
+    /// flatness test with it (√(λ₀/λ₁) ≈ 0.05), so only the angle test keeps it apart.
+    #[test]
+    fn the_angle_test_keeps_a_ledge_off_a_wide_plane() {
+        let (mut xyz, mut edges) = (Vec::new(), Vec::new());
+        grid(
+            &mut xyz,
+            &mut edges,
+            40,
+            [0.0; 3],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+        );
+        let start = xyz.len();
+        for r in 1..=2 {
+            for c in 0..40 {
+                xyz.push([c as f32, 39.0, r as f32]);
+                let i = xyz.len() as u32 - 1;
+                edges.push((if r == 1 { 39 * 40 + c } else { i - 40 }, i));
+            }
+        }
+        let (o, c) = csr(xyz.len(), &edges);
+        let labels: Vec<i32> = (0..xyz.len()).map(|i| (i >= start) as i32).collect();
+        let mut l = labels.clone();
+        assert_eq!(
+            merge(&mut l, (&o, &c), &xyz, |_| 1.0, &PlaneMerge::default()),
+            0
+        );
+        let no_angle = PlaneMerge {
+            max_angle: 90.0,
+            ..Default::default()
+        };
+        let mut l = labels.clone();
+        assert_eq!(merge(&mut l, (&o, &c), &xyz, |_| 1.0, &no_angle), 1);
+    }
+}
