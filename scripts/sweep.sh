@@ -11,6 +11,8 @@
 #   SCENES="eight-parts layout:1 layout:2 layout:3" SEEDS="1 2" scripts/sweep.sh
 #   SEGMENT_ARGS="--relax swa" scripts/sweep.sh      # measure an option against the defaults
 #   HAGG=/other/build/hagg scripts/sweep.sh          # a given binary (no cargo build)
+#   SCENES="blocks:1 blocks:2 blocks:3" TRUTH=face SEGMENT_ARGS=--planar scripts/sweep.sh
+#                                                    # planes as the truth (city blocks)
 #
 # Noise is the standard deviation along the normal as a fraction of the scene's bounding-box
 # diagonal; falloff is the ratio of densest to sparsest density (LiDAR-like, 1 = uniform).
@@ -22,6 +24,7 @@ FALLOFFS=${FALLOFFS:-"1 10"}
 SCENES=${SCENES:-"eight-parts layout:1 layout:2"}
 SEEDS=${SEEDS:-"1"}
 SEGMENT_ARGS=${SEGMENT_ARGS:-}
+TRUTH=${TRUTH:-part}
 OUT=${OUT:-bench-out/sweep}
 mkdir -p "$OUT"
 # Per-run scratch files, so sweeps with different options can share $OUT (and its scenes).
@@ -34,7 +37,7 @@ if [ -z "${HAGG:-}" ]; then
   cargo build --release --quiet
   HAGG=target/release/hagg
 fi
-echo "segment options: ${SEGMENT_ARGS:-(defaults)}; scenes: $SCENES; seeds: $SEEDS"
+echo "segment options: ${SEGMENT_ARGS:-(defaults)}; scenes: $SCENES; seeds: $SEEDS; truth: $TRUTH"
 echo
 echo "| points | noise | falloff | ARI median | ARI worst | parts found median | parts found worst | seconds (median) |"
 echo "|---|---|---|---|---|---|---|---|"
@@ -54,7 +57,7 @@ for n in $SIZES; do
           # shellcheck disable=SC2086
           $HAGG segment "$in" -o "$seg" -q $SEGMENT_ARGS
           end=$(date +%s.%N)
-          $HAGG score "$seg" --truth "$in" --truth-property part --json -q > "$score"
+          $HAGG score "$seg" --truth "$in" --truth-property "$TRUTH" --json -q > "$score"
           rows+=("$(python3 - "$score" "$start" "$end" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))

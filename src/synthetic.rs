@@ -153,6 +153,7 @@ pub fn permute(scene: &Scene, perm: &[usize]) -> Scene {
             normals: perm.iter().map(|&i| scene.sample.normals[i]).collect(),
         },
         labels: perm.iter().map(|&i| scene.labels[i]).collect(),
+        faces: perm.iter().map(|&i| scene.faces[i]).collect(),
     }
 }
 
@@ -326,6 +327,21 @@ impl Primitive {
         }
     }
 
+    /// Which face of the primitive a surface point with outward normal `n` lies on (0–5 for a
+    /// box: −x, +x, −y, +y, −z, +z; 0 side, 1 bottom, 2 top for a cylinder; 0 otherwise).
+    fn face(&self, n: [f64; 3]) -> i32 {
+        match *self {
+            Primitive::Box { .. } => {
+                let axis = (0..3)
+                    .max_by(|&a, &b| n[a].abs().total_cmp(&n[b].abs()))
+                    .unwrap_or(0);
+                (2 * axis + usize::from(n[axis] > 0.0)) as i32
+            }
+            Primitive::Cylinder { .. } if n[2].abs() > 0.5 => 1 + i32::from(n[2] > 0.0),
+            _ => 0,
+        }
+    }
+
     /// A uniform surface sample and its outward normal.
     fn sample(&self, rng: &mut Rng) -> ([f64; 3], [f64; 3]) {
         match *self {
@@ -442,6 +458,10 @@ pub struct Scene {
     pub sample: Sample,
     /// Ground-truth part per point (the primitive whose surface it lies on).
     pub labels: Vec<i32>,
+    /// Ground-truth face per point: 8 × part + the face of the primitive it lies on (a box's six
+    /// faces, a cylinder's side and two caps; a sphere or torus is one face), the planes of a
+    /// piecewise-planar scene.
+    pub faces: Vec<i32>,
 }
 
 /// ALGORITHM.md §10 test 1a: spheres of radius 1 at the origin and 0.6 at (0, 0, 1.3).
@@ -557,6 +577,34 @@ pub fn random_layout(seed: u64) -> Vec<Primitive> {
     parts
 }
 
+/// A seeded city block, the planar counterpart of [`random_layout`]: a ground slab (6 × 4 ×
+/// 0.2) and one box building per cell of a 3 × 2 grid on it, of random footprint and height
+/// (0.4–1.6), sunk into the slab slightly. Its planes are the `faces` of a scene: the slab's top
+/// (with the buildings' footprints cut out), its four thin sides and bottom, and each
+/// building's roof and four walls.
+pub fn random_blocks(seed: u64) -> Vec<Primitive> {
+    let mut rng = Rng::new(seed ^ 0xb10c_5eed_u64);
+    let top = 0.2;
+    let mut parts = vec![Primitive::Box {
+        lo: [0.0, 0.0, 0.0],
+        hi: [6.0, 4.0, top],
+    }];
+    let (cw, ch) = (2.0, 2.0);
+    let mut between = |lo: f64, hi: f64| lo + (hi - lo) * rng.uniform();
+    for cell in 0..6 {
+        let (cx, cy) = (
+            (cell % 3) as f64 * cw + cw / 2.0 + between(-0.2, 0.2),
+            (cell / 3) as f64 * ch + ch / 2.0 + between(-0.2, 0.2),
+        );
+        let (hx, hy, h) = (between(0.35, 0.7), between(0.35, 0.7), between(0.4, 1.6));
+        parts.push(Primitive::Box {
+            lo: [cx - hx, cy - hy, top - 0.02],
+            hi: [cx + hx, cy + hy, top + h],
+        });
+    }
+    parts
+}
+
 /// Samples about `n` points uniformly over the union surface of `parts` (points inside another
 /// part are dropped), with Gaussian noise `noise` along the normal, shuffled.
 pub fn scene(parts: &[Primitive], n: usize, noise: f64, seed: u64) -> Scene {
@@ -620,6 +668,7 @@ pub fn scene_with(parts: &[Primitive], n: usize, noise: f64, falloff: f64, seed:
     let mut xyz = Vec::with_capacity(n);
     let mut normals = Vec::with_capacity(n);
     let mut labels = Vec::with_capacity(n);
+    let mut faces = Vec::with_capacity(n);
     for (k, part) in parts.iter().enumerate() {
         let m = (wanted * part.area() / total).round() as usize;
         for _ in 0..m {
@@ -634,6 +683,7 @@ pub fn scene_with(parts: &[Primitive], n: usize, noise: f64, falloff: f64, seed:
             xyz.push([p[0] + e * nrm[0], p[1] + e * nrm[1], p[2] + e * nrm[2]]);
             normals.push(nrm);
             labels.push(k as i32);
+            faces.push(8 * k as i32 + part.face(nrm));
         }
     }
     let len = xyz.len();
@@ -648,6 +698,7 @@ pub fn scene_with(parts: &[Primitive], n: usize, noise: f64, falloff: f64, seed:
             normals: perm.iter().map(|&i| normals[i]).collect(),
         },
         labels: perm.iter().map(|&i| labels[i]).collect(),
+        faces: perm.iter().map(|&i| faces[i]).collect(),
     }
 }
 

@@ -463,6 +463,7 @@ fn bad_hierarchy_parameters_are_refused() {
             "--plane-flatness",
         ),
         (vec!["--planar", "--plane-angle", "100"], "--plane-angle"),
+        (vec!["--planar", "--plane-growth", "0.5"], "--plane-growth"),
         (vec!["--max-relative", "0"], "--max-relative"),
         (vec!["--kn-floor", "2"], "--kn-floor"),
         (vec!["--kn-floor", "kids"], "--kn-floor"),
@@ -847,4 +848,52 @@ fn planar_building_scan_is_split_into_its_planes() {
     // 19 planes in the truth; the merge leaves tens of segments, not hundreds.
     let segments = r["segments"].as_u64().unwrap();
     assert!((19..=60).contains(&segments), "{segments} segments");
+}
+
+/// `--planar` on city blocks (`hagg generate blocks`), its 36 faces as the truth: the planes
+/// are found at ARI ≥ 0.85 (measured 0.906 / 0.898 on layouts 1 and 2; `scripts/sweep.sh` with
+/// `SCENES="blocks:1 blocks:2 blocks:3" TRUTH=face` gives the whole grid), far above the connected
+/// rest (0.37 / 0.24), and the ground slab's top and bottom, parallel 0.2 apart, stay apart
+/// (without the growth cap, `--plane-growth 1e9`, they merge: 0.54 / 0.53).
+#[test]
+fn planar_blocks_are_split_into_their_faces() {
+    use hagg::aggregate::stats::ShapeFactors;
+    use hagg::extract::partition::Rest;
+    for layout in [1, 2] {
+        let parts = synthetic::random_blocks(layout);
+        let noise = 0.001 * synthetic::scene_diagonal(&parts);
+        let scene = synthetic::scene_with(&parts, 100_000, noise, 1.0, 1);
+        let cloud = synthetic::to_cloud(&scene.sample, false);
+        let truth: Vec<i64> = scene.faces.iter().map(|&x| x as i64).collect();
+        let run = |rest: Rest| {
+            let mut config = SegmentConfig::default();
+            let mut factors = Rescale::aggregate_shape_factors(1.0, 1.0, &ShapeFactors::default());
+            factors.extend(Rescale::planar_factors());
+            config.pyramid.rescale = Rescale::Normalized(factors);
+            config.rest = rest;
+            let seg = segment(&cloud, &config, &NoProgress);
+            let label = hagg::pipeline::int_to_input_order(&seg.features, cloud.len(), &seg.label);
+            label.iter().map(|&x| x as i64).collect::<Vec<i64>>()
+        };
+        let planes = run(Rest::Planes);
+        let ari = hagg::score::score(&planes, &truth, None).ari;
+        let connected = hagg::score::score(&run(Rest::Connected), &truth, None).ari;
+        assert!(
+            ari >= 0.85 && ari > connected + 0.3,
+            "layout {layout}: ARI {ari} planes, {connected} connected"
+        );
+        // The slab's bottom (face 4) and top (face 5): each one's most common label differs.
+        let major = |face: i64| {
+            let mut count = std::collections::BTreeMap::new();
+            for (l, _) in planes.iter().zip(&truth).filter(|(_, &t)| t == face) {
+                *count.entry(*l).or_insert(0usize) += 1;
+            }
+            count.into_iter().max_by_key(|e| e.1).unwrap().0
+        };
+        assert_ne!(
+            major(4),
+            major(5),
+            "layout {layout}: the slab's two sides are one segment"
+        );
+    }
 }

@@ -183,16 +183,19 @@ pub enum ShapeArg {
     Plane,
     /// A unit sphere with smooth bumps of height 0.1.
     BumpySphere,
-    /// Scene: spheres of radius 1 and 0.6, touching (ALGORITHM.md §10 test 1a); writes `part`.
+    /// Scene: spheres of radius 1 and 0.6, touching (ALGORITHM.md §10 test 1a). Scenes write
+    /// `part` (the primitive a point lies on) and `face` (8 × part + the primitive's face).
     Snowman,
-    /// Scene: a cube with a sphere resting on it (§10 test 1b); writes `part`.
+    /// Scene: a cube with a sphere resting on it (§10 test 1b).
     SphereOnCube,
     /// Scene: a box, a sphere and an upright torus on it, a table on four thin legs beside it
-    /// (8 parts); writes `part`.
+    /// (8 parts).
     EightParts,
-    /// Scene: a slab with six random primitives on it, chosen by --layout (7 parts); writes
-    /// `part`.
+    /// Scene: a slab with six random primitives on it, chosen by --layout (7 parts).
     Layout,
+    /// Scene: a city block, a slab with six box buildings of random size and height on it,
+    /// chosen by --layout (7 parts; its 36 planes are the faces).
+    Blocks,
 }
 
 /// Point orders `hagg generate` can write.
@@ -354,7 +357,7 @@ pub struct HierarchyArgs {
     /// neighbour), aggregates (their aggregate at --partition-level), or planes (their
     /// aggregate at the coarsest level with at least 1/s1 aggregates, then neighbouring
     /// segments, parts included, merge while their union is a plane: see --plane-flatness and
-    /// --plane-angle). Default: connected; planes with --planar.
+    /// --plane-angle and --plane-growth). Default: connected; planes with --planar.
     #[arg(long, value_enum)]
     pub rest: Option<RestArg>,
     /// With --rest aggregates: the level whose aggregates label the points no part claims
@@ -372,6 +375,10 @@ pub struct HierarchyArgs {
     /// degrees (stops a wide wall from absorbing a narrow perpendicular ledge).
     #[arg(long, default_value_t = 60.0, value_name = "DEGREES")]
     pub plane_angle: f64,
+    /// With --rest planes: and only while the union's rms thickness is at most G times the
+    /// larger segment's (keeps the two sides of a thin plate apart).
+    #[arg(long, default_value_t = 3.0, value_name = "G")]
+    pub plane_growth: f64,
 }
 
 /// A level index, or `all` (every level: `usize::MAX`).

@@ -286,6 +286,12 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             reason: format!("must be a positive number, got {}", h.plane_flatness),
         });
     }
+    if !(h.plane_growth >= 1.0) {
+        return Err(Error::Parameter {
+            name: "--plane-growth",
+            reason: format!("must be at least 1, got {}", h.plane_growth),
+        });
+    }
     if !(0.0..=90.0).contains(&h.plane_angle) {
         return Err(Error::Parameter {
             name: "--plane-angle",
@@ -352,6 +358,7 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
         planes: crate::extract::planes::PlaneMerge {
             flatness: h.plane_flatness,
             max_angle: h.plane_angle,
+            max_growth: h.plane_growth,
         },
         output_levels: h.levels.clone(),
     })

@@ -280,6 +280,7 @@ fn generate(a: &GenerateArgs) -> Result<()> {
         args::ShapeArg::SphereOnCube => Some(synthetic::sphere_on_cube()),
         args::ShapeArg::EightParts => Some(synthetic::eight_parts()),
         args::ShapeArg::Layout => Some(synthetic::random_layout(a.layout)),
+        args::ShapeArg::Blocks => Some(synthetic::random_blocks(a.layout)),
         _ => None,
     };
     if let Some(parts) = scene {
@@ -290,7 +291,10 @@ fn generate(a: &GenerateArgs) -> Result<()> {
             scene = synthetic::permute(&scene, &perm);
         }
         let cloud = synthetic::to_cloud(&scene.sample, a.normals);
-        let part = vec![("part".to_string(), Column::I32(scene.labels))];
+        let part = vec![
+            ("part".to_string(), Column::I32(scene.labels)),
+            ("face".to_string(), Column::I32(scene.faces)),
+        ];
         io::write_cloud(&a.output, &cloud, &part, &io::WriteOptions::default())?;
         return Ok(());
     }

@@ -6,10 +6,13 @@
 //! the connected rest of the surface joins planes that meet at an edge. Here the points no
 //! feature claims take their aggregate at the coarsest level that still has 1/s1 aggregates
 //! (each smaller than the smallest part), and then segments, features included, merge greedily:
-//! the pair whose union's thickness grows least over the pair's pooled thickness first, while
-//! - their plane normals differ by at most `max_angle`, and
+//! the pair whose union's thickness grows least over the larger segment's first, while
+//! - their plane normals differ by at most `max_angle`,
 //! - the union is flat: √(λ₀/λ₁) ≤ `flatness`, with λ₀ ≤ λ₁ ≤ λ₂ the eigenvalues of the union's
-//!   area-weighted covariance (its rms thickness over its rms width in its narrower direction).
+//!   area-weighted covariance (its rms thickness over its rms width in its narrower direction),
+//! - and its rms thickness is at most `max_growth` times the larger segment's (the two sides of a
+//!   thin plate are parallel and flat together, but not one plane; a segment wrapping the
+//!   plate's edge must not become a bridge that thickens step by step until both sides fit).
 //!
 //! The flatness test is relative to the union's extent, so it holds for thick real walls
 //! (windows, recesses, noise) and still refuses two planes meeting at an edge. Measured on
@@ -17,6 +20,13 @@
 //! flatness 0.2 with angle 60° gives 0.76–0.79; without the angle test a wide wall absorbs
 //! narrow perpendicular ledges (0.72–0.74); the plane-fit residual against an absolute noise
 //! scale (a multiple of the median k-NN plane residual) merges too little on thick walls (≤ 0.53).
+//! On `hagg generate blocks` (its faces as truth) the growth cap keeps the ground slab's top and
+//! bottom apart: at 100k points and 0.1% noise, layouts 1 and 2, ARI 0.54 / 0.53 without it,
+//! 0.91 / 0.90 with it (caps 2–5 alike); over the sweep's 24 cells (25k–1M points, noise
+//! 0.05–0.3%, uniform and falloff 10, layouts 1–3) the mean ARI is 0.845. Against the pair's
+//! pooled thickness instead of the larger segment's, edge-wrapping segments bridged the two
+//! sides at 0.05% noise: sweep mean 0.783, building.ply within 0.02 of these figures. Against
+//! the thinner segment's, building.ply fell to 0.50–0.67.
 //!
 //! Complexity: O(E) to find the segments' contacts, then O(C log C) for C contacts (a heap of
 //! candidate merges, stale entries skipped by version); sequential, so the same for any thread
@@ -40,6 +50,8 @@ pub struct PlaneMerge {
     pub flatness: f64,
     /// Largest angle between the two segments' plane normals, in degrees.
     pub max_angle: f64,
+    /// Largest ratio of the union's rms thickness to the larger segment's.
+    pub max_growth: f64,
 }
 
 impl Default for PlaneMerge {
@@ -47,6 +59,7 @@ impl Default for PlaneMerge {
         PlaneMerge {
             flatness: 0.2,
             max_angle: 60.0,
+            max_growth: 3.0,
         }
     }
 }
@@ -238,14 +251,14 @@ pub fn merge(
         if vu > params.flatness * params.flatness * lu {
             return None;
         }
-        let pooled = (ma.w * va + mb.w * vb) / u.w;
-        let growth = if pooled > 0.0 {
-            (vu / pooled).sqrt()
-        } else if vu == 0.0 {
-            1.0
-        } else {
-            f64::INFINITY
-        };
+        // The union's thickness against the larger segment's (what it grows into), floored at
+        // 1e-5 of the union's width so that exactly flat pieces (noise-free data) compare their
+        // rounding noise with nothing smaller.
+        let reference = if ma.w >= mb.w { va } else { vb }.max(1e-10 * lu);
+        let growth = (vu / reference).sqrt();
+        if growth > params.max_growth {
+            return None;
+        }
         Some(Candidate {
             growth,
             a,
@@ -485,11 +498,12 @@ mod tests {
         assert_ne!(label[floor.start], label[wall.start]);
     }
 
-    /// Two parallel 20 × 20 planes one unit apart, touching along a seam, are not one plane at
-    /// flatness 0.01 (their union's rms thickness 0.5 over its narrower rms width 5.8 is 0.087)
-    /// but are at flatness 0.1; an angle limit of 1° lets parallel planes merge.
+    /// Two parallel 20 × 20 planes one unit apart, touching along a seam (the two sides of a
+    /// thin plate): their union's rms thickness 0.5 over its narrower rms width 5.8 is 0.087, so
+    /// flatness 0.01 refuses them and 0.1 would not; the growth cap does (each side is exactly
+    /// flat: the thickness grows 10⁴-fold over the floor of 1e-5 of the width), unless lifted.
     #[test]
-    fn flatness_decides_for_parallel_offset_planes() {
+    fn flatness_and_growth_decide_for_parallel_offset_planes() {
         let (mut xyz, mut edges) = (Vec::new(), Vec::new());
         grid(
             &mut xyz,
@@ -512,20 +526,20 @@ mod tests {
         }
         let (o, c) = csr(xyz.len(), &edges);
         let labels: Vec<i32> = (0..xyz.len()).map(|i| (i >= b.start) as i32).collect();
-        let mut strict = labels.clone();
-        let p = PlaneMerge {
-            flatness: 0.01,
-            max_angle: 1.0,
+        let count = |flatness: f64, max_growth: f64| {
+            let mut l = labels.clone();
+            let p = PlaneMerge {
+                flatness,
+                max_angle: 1.0,
+                max_growth,
+            };
+            let merges = merge(&mut l, (&o, &c), &xyz, |_| 1.0, &p);
+            assert_eq!(merges == 0, l == labels);
+            merges
         };
-        assert_eq!(merge(&mut strict, (&o, &c), &xyz, |_| 1.0, &p), 0);
-        assert_eq!(strict, labels);
-        let mut loose = labels.clone();
-        let p = PlaneMerge {
-            flatness: 0.1,
-            max_angle: 1.0,
-        };
-        assert_eq!(merge(&mut loose, (&o, &c), &xyz, |_| 1.0, &p), 1);
-        assert!(loose.iter().all(|&l| l == 0));
+        assert_eq!(count(0.01, f64::INFINITY), 0);
+        assert_eq!(count(0.1, f64::INFINITY), 1);
+        assert_eq!(count(0.1, PlaneMerge::default().max_growth), 0);
     }
 
     /// A segment in two pieces becomes two segments; a sliver (one node) joins the neighbour it
@@ -556,7 +570,7 @@ mod tests {
     }
 
     /// A narrow ledge (40 × 2) standing on a wide floor (40 × 40) is flat enough to pass the
-    /// flatness test with it (√(λ₀/λ₁) ≈ 0.05), so only the angle test keeps it apart.
+    /// flatness test with it (√(λ₀/λ₁) ≈ 0.03), so the angle test keeps it apart.
     #[test]
     fn the_angle_test_keeps_a_ledge_off_a_wide_plane() {
         let (mut xyz, mut edges) = (Vec::new(), Vec::new());
@@ -583,8 +597,10 @@ mod tests {
             merge(&mut l, (&o, &c), &xyz, |_| 1.0, &PlaneMerge::default()),
             0
         );
+        // Both are exactly flat, so the growth cap would refuse them too: lifted here.
         let no_angle = PlaneMerge {
             max_angle: 90.0,
+            max_growth: f64::INFINITY,
             ..Default::default()
         };
         let mut l = labels.clone();
