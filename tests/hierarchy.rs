@@ -800,7 +800,7 @@ fn the_kn_floor_takes_normal_noise_out_of_a_planes_curvature() {
 
 /// `--planar` on the building scan (ISSUE: ARI ≥ 0.6 against `segment_index`; PCL's region
 /// growing tuned by hand: 0.30). Its planes come out of the hierarchy in pieces; `--rest planes`
-/// (the `--planar` default) merges them (measured: 0.758, and 0.428 with `--rest connected`).
+/// (the `--planar` default) merges them (measured: 0.747, and 0.428 with `--rest connected`).
 #[test]
 fn planar_building_scan_is_split_into_its_planes() {
     let dir = tempdir("building");
@@ -851,10 +851,11 @@ fn planar_building_scan_is_split_into_its_planes() {
 }
 
 /// `--planar` on city blocks (`hagg generate blocks`), its 36 faces as the truth: the planes
-/// are found at ARI ≥ 0.85 (measured 0.906 / 0.898 on layouts 1 and 2; `scripts/sweep.sh` with
-/// `SCENES="blocks:1 blocks:2 blocks:3" TRUTH=face` gives the whole grid), far above the connected
-/// rest (0.37 / 0.24), and the ground slab's top and bottom, parallel 0.2 apart, stay apart
-/// (without the growth cap, `--plane-growth 1e9`, they merge: 0.54 / 0.53).
+/// are found at ARI ≥ 0.9 (measured 0.973 / 0.960 on layouts 1 and 2, 0.906 / 0.898 without the
+/// boundary snapping; `scripts/sweep.sh` with `SCENES="blocks:1 blocks:2 blocks:3" TRUTH=face`
+/// gives the whole grid), far above the connected rest (0.37 / 0.24), and the ground slab's top
+/// and bottom, parallel 0.2 apart, stay apart (without the growth cap, `--plane-growth 1e9`,
+/// they merge: 0.53 / 0.53).
 #[test]
 fn planar_blocks_are_split_into_their_faces() {
     use hagg::aggregate::stats::ShapeFactors;
@@ -879,7 +880,7 @@ fn planar_blocks_are_split_into_their_faces() {
         let ari = hagg::score::score(&planes, &truth, None).ari;
         let connected = hagg::score::score(&run(Rest::Connected), &truth, None).ari;
         assert!(
-            ari >= 0.85 && ari > connected + 0.3,
+            ari >= 0.9 && ari > connected + 0.3,
             "layout {layout}: ARI {ari} planes, {connected} connected"
         );
         // The slab's bottom (face 4) and top (face 5): each one's most common label differs.

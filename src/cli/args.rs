@@ -379,6 +379,10 @@ pub struct HierarchyArgs {
     /// larger segment's (keeps the two sides of a thin plate apart).
     #[arg(long, default_value_t = 3.0, value_name = "G")]
     pub plane_growth: f64,
+    /// With --rest planes: boundary sweeps after the merge; in each, a point on a segment's
+    /// boundary moves to the neighbouring segment whose plane is nearest (0: none).
+    #[arg(long, default_value_t = 3, value_name = "N")]
+    pub plane_snap: usize,
 }
 
 /// A level index, or `all` (every level: `usize::MAX`).

@@ -359,6 +359,7 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             flatness: h.plane_flatness,
             max_angle: h.plane_angle,
             max_growth: h.plane_growth,
+            snap_sweeps: h.plane_snap,
         },
         output_levels: h.levels.clone(),
     })

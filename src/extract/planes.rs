@@ -52,6 +52,8 @@ pub struct PlaneMerge {
     pub max_angle: f64,
     /// Largest ratio of the union's rms thickness to the larger segment's.
     pub max_growth: f64,
+    /// Boundary snapping sweeps after the merge ([`snap_boundaries`]; 0: none).
+    pub snap_sweeps: usize,
 }
 
 impl Default for PlaneMerge {
@@ -60,6 +62,7 @@ impl Default for PlaneMerge {
             flatness: 0.2,
             max_angle: 60.0,
             max_growth: 3.0,
+            snap_sweeps: 3,
         }
     }
 }
@@ -75,6 +78,8 @@ pub struct PlaneMergeReport {
     pub merges: usize,
     /// Segments smaller than the smallest part that then joined a neighbour.
     pub absorbed: usize,
+    /// Boundary nodes moved to a nearer neighbouring plane ([`snap_boundaries`]).
+    pub snapped: usize,
 }
 
 /// Area-weighted moments of a segment, about a common origin.
@@ -165,14 +170,15 @@ impl PartialOrd for Candidate {
 /// The `--rest planes` partition: the segments of `claimed` (the features' claims, with
 /// `aggregate` for the rest) cut by `aggregate` (the starting level's aggregate of every node:
 /// a feature found on a planar scan may straddle an edge), split into connected pieces, merged
-/// into planes by `params`, and the pieces then below `sliver_area` joined to a neighbour.
+/// into planes by `params`, the pieces then below `sliver_area` joined to a neighbour, and the
+/// boundaries snapped to the nearer plane.
 /// Returns the labels (dense, by decreasing size) and what was done (`level` left 0).
 pub fn partition(
     claimed: &[i32],
     aggregate: &[u32],
     graph: (&[usize], &[u32]),
     xyz: &[Vec3],
-    weight: impl Fn(usize) -> f64 + Copy,
+    weight: impl Fn(usize) -> f64 + Copy + Sync,
     params: &PlaneMerge,
     sliver_area: f64,
 ) -> (Vec<i32>, PlaneMergeReport) {
@@ -187,13 +193,98 @@ pub fn partition(
     let segments_before = label.iter().map(|&l| l as usize + 1).max().unwrap_or(0);
     let merges = merge(&mut label, graph, xyz, weight, params);
     let absorbed = absorb_small(&mut label, graph, weight, sliver_area);
+    let snapped = snap_boundaries(&mut label, graph, xyz, weight, params.snap_sweeps);
     let report = PlaneMergeReport {
         level: 0,
         segments_before,
         merges,
         absorbed,
+        snapped,
     };
     (label, report)
+}
+
+/// Top-down boundary snapping for planes: the pieces' boundaries are those of hard-assigned
+/// aggregates, a few spacings off the true edges. In each of `sweeps` Jacobi sweeps every node
+/// with a neighbour in another segment moves to the segment, its own or a neighbour's, whose
+/// plane (fitted to the segment as the sweep starts) is nearest, ties kept by its own then the
+/// first met; stops early when nothing moves. Returns the moves made.
+///
+/// On `hagg generate blocks` (100k points, 0.1% noise, layout 1) ARI 0.906 → 0.971 and the mean
+/// best IoU 0.74 → 0.88 with 3 sweeps; on building.ply the same within 0.02 (thick walls). The
+/// distance scaled by each plane's thickness instead: the same on blocks, building.ply 0.01
+/// lower; 10 sweeps: building.ply 0.03–0.05 lower.
+///
+/// Complexity: O(E) per sweep, in parallel over nodes; the same for any thread count.
+pub fn snap_boundaries(
+    label: &mut [i32],
+    (offsets, cols): (&[usize], &[u32]),
+    xyz: &[Vec3],
+    weight: impl Fn(usize) -> f64 + Sync,
+    sweeps: usize,
+) -> usize {
+    use rayon::prelude::*;
+    let segments = label.iter().map(|&l| l as usize + 1).max().unwrap_or(0);
+    let origin = xyz[0];
+    let q = |i: usize| {
+        [
+            (xyz[i][0] - origin[0]) as f64,
+            (xyz[i][1] - origin[1]) as f64,
+            (xyz[i][2] - origin[2]) as f64,
+        ]
+    };
+    let mut moved = 0;
+    for _ in 0..sweeps {
+        let mut moments = vec![Moments::default(); segments];
+        for (i, &l) in label.iter().enumerate() {
+            moments[l as usize].add_point(q(i), weight(i));
+        }
+        // (centroid, normal) per segment; `None` where it defines no plane.
+        let planes: Vec<Option<([f64; 3], [f64; 3])>> = moments
+            .iter()
+            .map(|m| {
+                let (_, _, n) = m.plane()?;
+                Some(([m.s[0] / m.w, m.s[1] / m.w, m.s[2] / m.w], n))
+            })
+            .collect();
+        let distance = |p: [f64; 3], s: i32| match planes[s as usize] {
+            Some((c, n)) => {
+                ((p[0] - c[0]) * n[0] + (p[1] - c[1]) * n[1] + (p[2] - c[2]) * n[2]).abs()
+            }
+            None => f64::INFINITY,
+        };
+        let current: &[i32] = label;
+        let next: Vec<i32> = (0..current.len())
+            .into_par_iter()
+            .with_min_len(4096)
+            .map(|i| {
+                let own = current[i];
+                let row = &cols[offsets[i]..offsets[i + 1]];
+                if row.iter().all(|&j| current[j as usize] == own) {
+                    return own;
+                }
+                let p = q(i);
+                let mut best = (distance(p, own), own);
+                for &j in row {
+                    let s = current[j as usize];
+                    if s != best.1 && s != own {
+                        let d = distance(p, s);
+                        if d < best.0 {
+                            best = (d, s);
+                        }
+                    }
+                }
+                best.1
+            })
+            .collect();
+        let m = next.iter().zip(current).filter(|(a, b)| a != b).count();
+        label.copy_from_slice(&next);
+        moved += m;
+        if m == 0 {
+            break;
+        }
+    }
+    moved
 }
 
 /// Merges neighbouring segments of `label` (dense ids ≥ 0, one per node) while their union is a
@@ -532,6 +623,7 @@ mod tests {
                 flatness,
                 max_angle: 1.0,
                 max_growth,
+                ..Default::default()
             };
             let merges = merge(&mut l, (&o, &c), &xyz, |_| 1.0, &p);
             assert_eq!(merges == 0, l == labels);
@@ -605,5 +697,42 @@ mod tests {
         };
         let mut l = labels.clone();
         assert_eq!(merge(&mut l, (&o, &c), &xyz, |_| 1.0, &no_angle), 1);
+    }
+
+    /// A floor whose last two rows were labelled as the wall standing behind it: each sweep moves
+    /// the rows that touch the floor back to it (the floor's plane is nearer), so two sweeps
+    /// restore the truth and the third finds nothing to move.
+    #[test]
+    fn snapping_moves_a_boundary_back_to_its_plane() {
+        let (mut xyz, mut edges) = (Vec::new(), Vec::new());
+        let floor = grid(
+            &mut xyz,
+            &mut edges,
+            20,
+            [0.0; 3],
+            [0.0, 1.0, 0.0],
+            [1.0, 0.0, 0.0],
+        );
+        let wall = grid(
+            &mut xyz,
+            &mut edges,
+            20,
+            [0.0, 20.0, 1.0],
+            [0.0, 0.0, 1.0],
+            [1.0, 0.0, 0.0],
+        );
+        // Floor row r is at y = r; the wall's bottom row (z = 1) touches the floor's last row.
+        for c in 0..20u32 {
+            edges.push((19 * 20 + c, wall.start as u32 + c));
+        }
+        let (o, c) = csr(xyz.len(), &edges);
+        let truth: Vec<i32> = (0..xyz.len()).map(|i| (i >= wall.start) as i32).collect();
+        let mut label = truth.clone();
+        label[floor.start + 18 * 20..floor.end].fill(1);
+        let mut one = label.clone();
+        assert_eq!(snap_boundaries(&mut one, (&o, &c), &xyz, |_| 1.0, 1), 20);
+        assert_ne!(one, truth, "one sweep moves one row");
+        assert_eq!(snap_boundaries(&mut label, (&o, &c), &xyz, |_| 1.0, 3), 40);
+        assert_eq!(label, truth);
     }
 }
