@@ -14,16 +14,20 @@
 //!   thin plate are parallel and flat together, but not one plane; a segment wrapping the
 //!   plate's edge must not become a bridge that thickens step by step until both sides fit).
 //!
+//! Segments then below a tenth of s1 join a neighbour, and boundary points snap to the nearer
+//! plane ([`snap_boundaries`]).
+//!
 //! The flatness test is relative to the union's extent, so it holds for thick real walls
 //! (windows, recesses, noise) and still refuses two planes meeting at an edge. Measured on
 //! `building.ply` (ARI against `segment_index`, full file and three 70% subsamples):
-//! flatness 0.2 with angle 60° gives 0.76–0.79; without the angle test a wide wall absorbs
+//! flatness 0.2 with angle 60° gives 0.76–0.79 before snapping (0.75–0.79 after); without the angle test a wide wall absorbs
 //! narrow perpendicular ledges (0.72–0.74); the plane-fit residual against an absolute noise
 //! scale (a multiple of the median k-NN plane residual) merges too little on thick walls (≤ 0.53).
 //! On `hagg generate blocks` (its faces as truth) the growth cap keeps the ground slab's top and
 //! bottom apart: at 100k points and 0.1% noise, layouts 1 and 2, ARI 0.54 / 0.53 without it,
 //! 0.91 / 0.90 with it (caps 2–5 alike); over the sweep's 24 cells (25k–1M points, noise
-//! 0.05–0.3%, uniform and falloff 10, layouts 1–3) the mean ARI is 0.845. Against the pair's
+//! 0.05–0.3%, uniform and falloff 10, layouts 1–3) the mean ARI is 0.845, 0.887 with the
+//! snapping. Against the pair's
 //! pooled thickness instead of the larger segment's, edge-wrapping segments bridged the two
 //! sides at 0.05% noise: sweep mean 0.783, building.ply within 0.02 of these figures. Against
 //! the thinner segment's, building.ply fell to 0.50–0.67.
@@ -194,6 +198,10 @@ pub fn partition(
     let merges = merge(&mut label, graph, xyz, weight, params);
     let absorbed = absorb_small(&mut label, graph, weight, sliver_area);
     let snapped = snap_boundaries(&mut label, graph, xyz, weight, params.snap_sweeps);
+    if snapped > 0 {
+        // Moves change the sizes (and may empty a segment): ids dense by size again.
+        label = super::partition::densify(label.iter().map(|&l| l as u64).collect());
+    }
     let report = PlaneMergeReport {
         level: 0,
         segments_before,
