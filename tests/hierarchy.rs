@@ -464,6 +464,11 @@ fn bad_hierarchy_parameters_are_refused() {
         ),
         (vec!["--planar", "--plane-angle", "100"], "--plane-angle"),
         (vec!["--planar", "--plane-growth", "0.5"], "--plane-growth"),
+        (vec!["--plane-angle", "30"], "--plane-angle"),
+        (
+            vec!["--planar", "--rest", "connected", "--plane-snap", "2"],
+            "--plane-snap",
+        ),
         (vec!["--max-relative", "0"], "--max-relative"),
         (vec!["--kn-floor", "2"], "--kn-floor"),
         (vec!["--kn-floor", "kids"], "--kn-floor"),

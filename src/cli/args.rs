@@ -368,21 +368,21 @@ pub struct HierarchyArgs {
     /// With --rest planes: two neighbouring segments merge only while their union's rms
     /// thickness is at most F times its rms width in its narrower direction (√(λ0/λ1) of its
     /// covariance). Relative to the union's size, so thick real walls (windows, recesses,
-    /// noise) merge and two planes meeting at an edge do not.
-    #[arg(long, default_value_t = 0.2, value_name = "F")]
-    pub plane_flatness: f64,
+    /// noise) merge and two planes meeting at an edge do not. Default 0.2.
+    #[arg(long, value_name = "F")]
+    pub plane_flatness: Option<f64>,
     /// With --rest planes: and only while their plane normals differ by at most this many
-    /// degrees (stops a wide wall from absorbing a narrow perpendicular ledge).
-    #[arg(long, default_value_t = 60.0, value_name = "DEGREES")]
-    pub plane_angle: f64,
+    /// degrees (stops a wide wall from absorbing a narrow perpendicular ledge). Default 60.
+    #[arg(long, value_name = "DEGREES")]
+    pub plane_angle: Option<f64>,
     /// With --rest planes: and only while the union's rms thickness is at most G times the
-    /// larger segment's (keeps the two sides of a thin plate apart).
-    #[arg(long, default_value_t = 3.0, value_name = "G")]
-    pub plane_growth: f64,
+    /// larger segment's (keeps the two sides of a thin plate apart). Default 3.
+    #[arg(long, value_name = "G")]
+    pub plane_growth: Option<f64>,
     /// With --rest planes: boundary sweeps after the merge; in each, a point on a segment's
-    /// boundary moves to the neighbouring segment whose plane is nearest (0: none).
-    #[arg(long, default_value_t = 3, value_name = "N")]
-    pub plane_snap: usize,
+    /// boundary moves to the neighbouring segment whose plane is nearest (0: none). Default 3.
+    #[arg(long, value_name = "N")]
+    pub plane_snap: Option<usize>,
 }
 
 /// A level index, or `all` (every level: `usize::MAX`).

@@ -280,22 +280,43 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             reason: "applies to --rest aggregates or planes only".into(),
         });
     }
-    if !(h.plane_flatness > 0.0 && h.plane_flatness.is_finite()) {
+    let defaults = crate::extract::planes::PlaneMerge::default();
+    let planes = crate::extract::planes::PlaneMerge {
+        flatness: h.plane_flatness.unwrap_or(defaults.flatness),
+        max_angle: h.plane_angle.unwrap_or(defaults.max_angle),
+        max_growth: h.plane_growth.unwrap_or(defaults.max_growth),
+        snap_sweeps: h.plane_snap.unwrap_or(defaults.snap_sweeps),
+    };
+    if rest != RestArg::Planes {
+        let set = [
+            ("--plane-flatness", h.plane_flatness.is_some()),
+            ("--plane-angle", h.plane_angle.is_some()),
+            ("--plane-growth", h.plane_growth.is_some()),
+            ("--plane-snap", h.plane_snap.is_some()),
+        ];
+        if let Some((name, _)) = set.iter().find(|s| s.1) {
+            return Err(Error::Parameter {
+                name,
+                reason: "applies to --rest planes only (the --planar default)".into(),
+            });
+        }
+    }
+    if !(planes.flatness > 0.0 && planes.flatness.is_finite()) {
         return Err(Error::Parameter {
             name: "--plane-flatness",
-            reason: format!("must be a positive number, got {}", h.plane_flatness),
+            reason: format!("must be a positive number, got {}", planes.flatness),
         });
     }
-    if !(h.plane_growth >= 1.0) {
+    if !(planes.max_growth >= 1.0) {
         return Err(Error::Parameter {
             name: "--plane-growth",
-            reason: format!("must be at least 1, got {}", h.plane_growth),
+            reason: format!("must be at least 1, got {}", planes.max_growth),
         });
     }
-    if !(0.0..=90.0).contains(&h.plane_angle) {
+    if !(0.0..=90.0).contains(&planes.max_angle) {
         return Err(Error::Parameter {
             name: "--plane-angle",
-            reason: format!("must be between 0 and 90 degrees, got {}", h.plane_angle),
+            reason: format!("must be between 0 and 90 degrees, got {}", planes.max_angle),
         });
     }
     if h.planar && h.rescale == RescaleArg::None {
@@ -355,12 +376,7 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             RestArg::Planes => crate::extract::partition::Rest::Planes,
         },
         partition_level: h.partition_level,
-        planes: crate::extract::planes::PlaneMerge {
-            flatness: h.plane_flatness,
-            max_angle: h.plane_angle,
-            max_growth: h.plane_growth,
-            snap_sweeps: h.plane_snap,
-        },
+        planes,
         output_levels: h.levels.clone(),
     })
 }
