@@ -16,6 +16,9 @@ $HAGG features "$DATA/meshes/bun_zipper.ply" -o "$TMP/bunny.ply" -q
 $HAGG render "$TMP/bunny.ply" -o "$OUT/bunny-curvature.png" --view front --size 800x600
 # The building scan coloured by its ground-truth planes (segment_index, -1 = none).
 $HAGG render "$DATA/points/building.ply" -o "$OUT/building-planes.png" --color-by segment_index --size 800x600
+# ... and segmented with --planar (--rest planes): each colour one plane.
+$HAGG segment "$DATA/points/building.ply" -o "$TMP/building.ply" -q --planar
+$HAGG render "$TMP/building.ply" -o "$OUT/building-segments.png" --color-by label --size 800x600
 # PCL's table scene, unoriented PCA normals and curvature, four views.
 $HAGG features "$DATA/points/table_scene_lms400.ply" -o "$TMP/table.ply" -q
 $HAGG render "$TMP/table.ply" -o "$OUT/table-curvature.png" --views iso,top,front,side --size 1000x750
