@@ -678,13 +678,14 @@ pub fn segment(
             ))
         }
         partition::Rest::Planes => {
-            // Each aggregate of the starting level is smaller than the smallest part on average.
+            // Each aggregate of the starting level is smaller than the smallest part on average;
+            // an input of fewer than 1/s1 points starts from the top level (one aggregate).
             let level = config.partition_level.map_or_else(
                 || {
                     (0..=pyramid.top())
                         .rev()
                         .find(|&m| pyramid.levels[m].len() as f64 * config.detect.min_area >= 1.0)
-                        .unwrap_or(0)
+                        .unwrap_or(pyramid.top())
                 },
                 |m| m.min(pyramid.top()),
             );

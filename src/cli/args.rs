@@ -362,7 +362,7 @@ pub struct HierarchyArgs {
     pub rest: Option<RestArg>,
     /// With --rest aggregates: the level whose aggregates label the points no part claims
     /// (default: the top level). With --rest planes: the level the merging starts from
-    /// (default: the coarsest level with at least 1/s1 aggregates).
+    /// (default: the coarsest level with at least 1/s1 aggregates; the top level if none has).
     #[arg(long, value_name = "M")]
     pub partition_level: Option<usize>,
     /// With --rest planes: two neighbouring segments merge only while their union's rms
