@@ -154,6 +154,18 @@ fn check(name: &'static str, ok: bool, reason: impl FnOnce() -> String) -> Resul
     }
 }
 
+/// Refuses the first option of `set` that was given (`true`), with `reason`: options that apply
+/// only to a mode the arguments did not choose.
+fn only_with(set: &[(&'static str, bool)], reason: &str) -> Result<()> {
+    match set.iter().find(|s| s.1) {
+        Some(&(name, _)) => Err(Error::Parameter {
+            name,
+            reason: reason.into(),
+        }),
+        None => Ok(()),
+    }
+}
+
 /// Turns `hagg segment` arguments into a validated config.
 ///
 /// # Errors
@@ -250,20 +262,17 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
         }
     };
     if h.multiscale != MultiscaleArg::Aggregate {
-        let set = [
-            ("--curvature-until", h.curvature_until.is_some()),
-            ("--variance-until", h.variance_until.is_some()),
-            ("--shape-from", h.shape_from.is_some()),
-            ("--rho-k", h.rho_k.is_some()),
-            ("--nu-r", h.nu_r.is_some()),
-            ("--kn-floor", h.kn_floor.is_some()),
-        ];
-        if let Some((name, _)) = set.iter().find(|s| s.1) {
-            return Err(Error::Parameter {
-                name,
-                reason: "applies to --multiscale aggregate only".into(),
-            });
-        }
+        only_with(
+            &[
+                ("--curvature-until", h.curvature_until.is_some()),
+                ("--variance-until", h.variance_until.is_some()),
+                ("--shape-from", h.shape_from.is_some()),
+                ("--rho-k", h.rho_k.is_some()),
+                ("--nu-r", h.nu_r.is_some()),
+                ("--kn-floor", h.kn_floor.is_some()),
+            ],
+            "applies to --multiscale aggregate only",
+        )?;
     }
     if h.planar {
         // fN and fR on top of whichever statistics were chosen.
@@ -274,11 +283,21 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
     } else {
         RestArg::Connected
     });
-    if h.partition_level.is_some() && rest == RestArg::Connected {
-        return Err(Error::Parameter {
-            name: "--partition-level",
-            reason: "applies to --rest aggregates or planes only".into(),
-        });
+    check(
+        "--partition-level",
+        h.partition_level.is_none() || rest != RestArg::Connected,
+        || "applies to --rest aggregates or planes only".into(),
+    )?;
+    if rest != RestArg::Planes {
+        only_with(
+            &[
+                ("--plane-flatness", h.plane_flatness.is_some()),
+                ("--plane-angle", h.plane_angle.is_some()),
+                ("--plane-growth", h.plane_growth.is_some()),
+                ("--plane-snap", h.plane_snap.is_some()),
+            ],
+            "applies to --rest planes only (the --planar default)",
+        )?;
     }
     let defaults = crate::extract::planes::PlaneMerge::default();
     let planes = crate::extract::planes::PlaneMerge {
@@ -287,38 +306,19 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
         max_growth: h.plane_growth.unwrap_or(defaults.max_growth),
         snap_sweeps: h.plane_snap.unwrap_or(defaults.snap_sweeps),
     };
-    if rest != RestArg::Planes {
-        let set = [
-            ("--plane-flatness", h.plane_flatness.is_some()),
-            ("--plane-angle", h.plane_angle.is_some()),
-            ("--plane-growth", h.plane_growth.is_some()),
-            ("--plane-snap", h.plane_snap.is_some()),
-        ];
-        if let Some((name, _)) = set.iter().find(|s| s.1) {
-            return Err(Error::Parameter {
-                name,
-                reason: "applies to --rest planes only (the --planar default)".into(),
-            });
-        }
-    }
-    if !(planes.flatness > 0.0 && planes.flatness.is_finite()) {
-        return Err(Error::Parameter {
-            name: "--plane-flatness",
-            reason: format!("must be a positive number, got {}", planes.flatness),
-        });
-    }
-    if !(planes.max_growth >= 1.0) {
-        return Err(Error::Parameter {
-            name: "--plane-growth",
-            reason: format!("must be at least 1, got {}", planes.max_growth),
-        });
-    }
-    if !(0.0..=90.0).contains(&planes.max_angle) {
-        return Err(Error::Parameter {
-            name: "--plane-angle",
-            reason: format!("must be between 0 and 90 degrees, got {}", planes.max_angle),
-        });
-    }
+    check(
+        "--plane-flatness",
+        planes.flatness > 0.0 && planes.flatness.is_finite(),
+        || format!("must be a positive number, got {}", planes.flatness),
+    )?;
+    check("--plane-growth", planes.max_growth >= 1.0, || {
+        format!("must be at least 1, got {}", planes.max_growth)
+    })?;
+    check(
+        "--plane-angle",
+        (0.0..=90.0).contains(&planes.max_angle),
+        || format!("must be between 0 and 90 degrees, got {}", planes.max_angle),
+    )?;
     if h.planar && h.rescale == RescaleArg::None {
         return Err(Error::Parameter {
             name: "--planar",

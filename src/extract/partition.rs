@@ -116,6 +116,37 @@ pub fn labels(n: usize, features: &[Feature], delta2: f64, fallback: &[u32]) -> 
     densify(provisional)
 }
 
+/// The connected pieces of the graph (`offsets`, `cols`: symmetric CSR) along the edges (i, j)
+/// with `joined(i, j)`: each node's root, the smallest node of its piece.
+///
+/// Complexity: O(N + E) (union-find with path halving); sequential.
+pub(crate) fn pieces(
+    n: usize,
+    (offsets, cols): (&[usize], &[u32]),
+    joined: impl Fn(usize, usize) -> bool,
+) -> Vec<u32> {
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn find(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            let g = parent[parent[x as usize] as usize];
+            parent[x as usize] = g;
+            x = g;
+        }
+        x
+    }
+    for i in 0..n {
+        for &j in &cols[offsets[i]..offsets[i + 1]] {
+            if (j as usize) > i && joined(i, j as usize) {
+                let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j));
+                if a != b {
+                    parent[a.max(b) as usize] = a.min(b);
+                }
+            }
+        }
+    }
+    (0..n as u32).map(|i| find(&mut parent, i)).collect()
+}
+
 /// `label` per fine node with [`Rest::Connected`]: features claim their masks as in [`labels`];
 /// the nodes left are split into the connected pieces of the fine graph (`offsets`, `cols`:
 /// symmetric CSR) among them, and a piece of area below `min_area` joins the neighbouring
@@ -136,35 +167,12 @@ pub fn labels_connected(
 ) -> Vec<i32> {
     let n = offsets.len() - 1;
     let (mut provisional, f) = claims(n, features, delta2);
-    // Union-find over unclaimed nodes; the root is always the piece's smallest node.
-    let mut parent: Vec<u32> = (0..n as u32).collect();
-    fn find(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            let g = parent[parent[x as usize] as usize];
-            parent[x as usize] = g;
-            x = g;
-        }
-        x
-    }
-    for i in 0..n {
-        if provisional[i] != u64::MAX {
-            continue;
-        }
-        for &j in &cols[offsets[i]..offsets[i + 1]] {
-            if (j as usize) > i && provisional[j as usize] == u64::MAX {
-                let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j));
-                if a != b {
-                    parent[a.max(b) as usize] = a.min(b);
-                }
-            }
-        }
-    }
+    let free = |i: usize| provisional[i] == u64::MAX;
+    let parent = pieces(n, (offsets, cols), |i, j| free(i) && free(j));
     let mut piece_area = vec![0.0f64; n];
     for i in 0..n {
-        if provisional[i] == u64::MAX {
-            let r = find(&mut parent, i as u32);
-            parent[i] = r;
-            piece_area[r as usize] += area(i);
+        if free(i) {
+            piece_area[parent[i] as usize] += area(i);
         }
     }
     for i in 0..n {
@@ -230,7 +238,7 @@ pub fn labels_connected(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A feature claiming `nodes` fully.
@@ -250,7 +258,7 @@ mod tests {
     }
 
     /// Symmetric CSR of an undirected edge list.
-    fn csr(n: usize, edges: &[(u32, u32)]) -> (Vec<usize>, Vec<u32>) {
+    pub(crate) fn csr(n: usize, edges: &[(u32, u32)]) -> (Vec<usize>, Vec<u32>) {
         let mut rows = vec![Vec::new(); n];
         for &(a, b) in edges {
             rows[a as usize].push(b);

@@ -186,14 +186,12 @@ pub fn partition(
     params: &PlaneMerge,
     sliver_area: f64,
 ) -> (Vec<i32>, PlaneMergeReport) {
-    let mut label = super::partition::densify(
-        claimed
-            .iter()
-            .zip(aggregate)
-            .map(|(&c, &a)| ((c as u64) << 32) | a as u64)
-            .collect(),
-    );
-    split_connected(&mut label, graph);
+    let pairs: Vec<(i32, u32)> = claimed
+        .iter()
+        .copied()
+        .zip(aggregate.iter().copied())
+        .collect();
+    let mut label = split_connected(&pairs, graph);
     let segments_before = label.iter().map(|&l| l as usize + 1).max().unwrap_or(0);
     let merges = merge(&mut label, graph, xyz, weight, params);
     let absorbed = absorb_small(&mut label, graph, weight, sliver_area);
@@ -233,20 +231,9 @@ pub fn snap_boundaries(
 ) -> usize {
     use rayon::prelude::*;
     let segments = label.iter().map(|&l| l as usize + 1).max().unwrap_or(0);
-    let origin = xyz[0];
-    let q = |i: usize| {
-        [
-            (xyz[i][0] - origin[0]) as f64,
-            (xyz[i][1] - origin[1]) as f64,
-            (xyz[i][2] - origin[2]) as f64,
-        ]
-    };
     let mut moved = 0;
     for _ in 0..sweeps {
-        let mut moments = vec![Moments::default(); segments];
-        for (i, &l) in label.iter().enumerate() {
-            moments[l as usize].add_point(q(i), weight(i));
-        }
+        let moments = moments_of(label, segments, xyz, &weight);
         // (centroid, normal) per segment; `None` where it defines no plane.
         let planes: Vec<Option<([f64; 3], [f64; 3])>> = moments
             .iter()
@@ -271,7 +258,7 @@ pub fn snap_boundaries(
                 if row.iter().all(|&j| current[j as usize] == own) {
                     return own;
                 }
-                let p = q(i);
+                let p = relative(xyz, i);
                 let mut best = (distance(p, own), own);
                 for &j in row {
                     let s = current[j as usize];
@@ -305,7 +292,7 @@ pub fn snap_boundaries(
 /// - `xyz`: node positions; `weight(i)`: node i's area (its point count for point sets).
 pub fn merge(
     label: &mut [i32],
-    (offsets, cols): (&[usize], &[u32]),
+    graph: (&[usize], &[u32]),
     xyz: &[Vec3],
     weight: impl Fn(usize) -> f64,
     params: &PlaneMerge,
@@ -314,27 +301,9 @@ pub fn merge(
     if segments < 2 {
         return 0;
     }
-    let origin = xyz[0];
-    let mut moments = vec![Moments::default(); segments];
-    for (i, &l) in label.iter().enumerate() {
-        let q = [
-            (xyz[i][0] - origin[0]) as f64,
-            (xyz[i][1] - origin[1]) as f64,
-            (xyz[i][2] - origin[2]) as f64,
-        ];
-        moments[l as usize].add_point(q, weight(i));
-    }
+    let mut moments = moments_of(label, segments, xyz, &weight);
     // Neighbouring segments (the edge counts only say who touches whom).
-    let mut contacts: Vec<BTreeMap<u32, u32>> = vec![BTreeMap::new(); segments];
-    for i in 0..label.len() {
-        let li = label[i] as u32;
-        for &j in &cols[offsets[i]..offsets[i + 1]] {
-            let lj = label[j as usize] as u32;
-            if li != lj {
-                *contacts[li as usize].entry(lj).or_default() += 1;
-            }
-        }
-    }
+    let mut contacts = contacts_of(label, segments, graph);
     let mut version = vec![0u32; segments];
     let candidate = |moments: &[Moments], version: &[u32], a: u32, b: u32| -> Option<Candidate> {
         let (a, b) = (a.min(b), a.max(b));
@@ -387,58 +356,85 @@ pub fn merge(
         version[a] += 1;
         version[b] += 1;
         merges += 1;
-        let moved = std::mem::take(&mut contacts[b]);
-        for (&o, &count) in &moved {
-            contacts[o as usize].remove(&c.b);
-            if o != c.a {
-                *contacts[o as usize].entry(c.a).or_default() += count;
-                *contacts[a].entry(o).or_default() += count;
-            }
-        }
-        contacts[a].remove(&c.b);
+        join(&mut contacts, c.b, c.a);
         for &o in contacts[a].keys() {
             heap.extend(candidate(&moments, &version, c.a, o));
         }
     }
     if merges > 0 {
-        let root = |mut s: u32| {
-            while into[s as usize] != s {
-                s = into[s as usize];
-            }
-            s
-        };
-        let provisional: Vec<u64> = label.iter().map(|&l| root(l as u32) as u64).collect();
-        label.copy_from_slice(&super::partition::densify(provisional));
+        relabel(label, &into);
     }
     merges
 }
 
-/// Splits every segment of `label` into its connected pieces in the graph (an aggregate a
-/// feature cuts through, or one the interpolation left in pieces, is not one plane); dense ids
-/// as [`merge`] gives them.
-pub fn split_connected(label: &mut [i32], (offsets, cols): (&[usize], &[u32])) {
-    let n = label.len();
-    let mut parent: Vec<u32> = (0..n as u32).collect();
-    fn find(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            let g = parent[parent[x as usize] as usize];
-            parent[x as usize] = g;
-            x = g;
-        }
-        x
+/// Per segment, its area-weighted moments (positions about `xyz[0]`).
+fn moments_of(
+    label: &[i32],
+    segments: usize,
+    xyz: &[Vec3],
+    weight: impl Fn(usize) -> f64,
+) -> Vec<Moments> {
+    let mut moments = vec![Moments::default(); segments];
+    for (i, &l) in label.iter().enumerate() {
+        moments[l as usize].add_point(relative(xyz, i), weight(i));
     }
-    for i in 0..n {
+    moments
+}
+
+/// Node `i`'s position about `xyz[0]`, in f64.
+fn relative(xyz: &[Vec3], i: usize) -> [f64; 3] {
+    std::array::from_fn(|a| (xyz[i][a] - xyz[0][a]) as f64)
+}
+
+/// Per segment, its neighbouring segments and how many edges join them.
+fn contacts_of(
+    label: &[i32],
+    segments: usize,
+    (offsets, cols): (&[usize], &[u32]),
+) -> Vec<BTreeMap<u32, u32>> {
+    let mut contacts = vec![BTreeMap::new(); segments];
+    for (i, &li) in label.iter().enumerate() {
         for &j in &cols[offsets[i]..offsets[i + 1]] {
-            if (j as usize) > i && label[j as usize] == label[i] {
-                let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j));
-                if a != b {
-                    parent[a.max(b) as usize] = a.min(b);
-                }
+            let lj = label[j as usize];
+            if li != lj {
+                *contacts[li as usize].entry(lj as u32).or_default() += 1;
             }
         }
     }
-    let provisional: Vec<u64> = (0..n as u32).map(|i| find(&mut parent, i) as u64).collect();
+    contacts
+}
+
+/// Segment `from` joins `to`: its contacts become `to`'s, and its neighbours' point at `to`.
+fn join(contacts: &mut [BTreeMap<u32, u32>], from: u32, to: u32) {
+    let moved = std::mem::take(&mut contacts[from as usize]);
+    for (&o, &count) in &moved {
+        contacts[o as usize].remove(&from);
+        if o != to {
+            *contacts[o as usize].entry(to).or_default() += count;
+            *contacts[to as usize].entry(o).or_default() += count;
+        }
+    }
+}
+
+/// Each node takes the segment its segment finally joined (`into`: a joined segment's target,
+/// a segment's own id otherwise); ids dense by size again.
+fn relabel(label: &mut [i32], into: &[u32]) {
+    let root = |mut s: u32| {
+        while into[s as usize] != s {
+            s = into[s as usize];
+        }
+        s
+    };
+    let provisional: Vec<u64> = label.iter().map(|&l| root(l as u32) as u64).collect();
     label.copy_from_slice(&super::partition::densify(provisional));
+}
+
+/// The connected pieces of equal `key`s in the graph, dense ids by size as [`merge`] gives them
+/// (an aggregate a feature cuts through, or one the interpolation left in pieces, is not one
+/// plane).
+pub fn split_connected<K: PartialEq>(key: &[K], graph: (&[usize], &[u32])) -> Vec<i32> {
+    let root = super::partition::pieces(key.len(), graph, |i, j| key[i] == key[j]);
+    super::partition::densify(root.into_iter().map(u64::from).collect())
 }
 
 /// Segments of area below `min_area` (smaller than the smallest part) join the neighbouring
@@ -447,7 +443,7 @@ pub fn split_connected(label: &mut [i32], (offsets, cols): (&[usize], &[u32])) {
 /// touching no other stays. Returns how many joined; dense ids as [`merge`] gives them.
 pub fn absorb_small(
     label: &mut [i32],
-    (offsets, cols): (&[usize], &[u32]),
+    graph: (&[usize], &[u32]),
     weight: impl Fn(usize) -> f64,
     min_area: f64,
 ) -> usize {
@@ -456,15 +452,7 @@ pub fn absorb_small(
     for (i, &l) in label.iter().enumerate() {
         area[l as usize] += weight(i);
     }
-    let mut contacts: Vec<BTreeMap<u32, u32>> = vec![BTreeMap::new(); segments];
-    for i in 0..label.len() {
-        for &j in &cols[offsets[i]..offsets[i + 1]] {
-            let (li, lj) = (label[i] as u32, label[j as usize] as u32);
-            if li != lj {
-                *contacts[li as usize].entry(lj).or_default() += 1;
-            }
-        }
-    }
+    let mut contacts = contacts_of(label, segments, graph);
     let mut order: Vec<u32> = (0..segments as u32)
         .filter(|&s| area[s as usize] < min_area)
         .collect();
@@ -486,24 +474,10 @@ pub fn absorb_small(
         into[s as usize] = t;
         area[t as usize] += area[s as usize];
         joined += 1;
-        let moved = std::mem::take(&mut contacts[s as usize]);
-        for (&o, &count) in &moved {
-            contacts[o as usize].remove(&s);
-            if o != t {
-                *contacts[o as usize].entry(t).or_default() += count;
-                *contacts[t as usize].entry(o).or_default() += count;
-            }
-        }
+        join(&mut contacts, s, t);
     }
     if joined > 0 {
-        let root = |mut s: u32| {
-            while into[s as usize] != s {
-                s = into[s as usize];
-            }
-            s
-        };
-        let provisional: Vec<u64> = label.iter().map(|&l| root(l as u32) as u64).collect();
-        label.copy_from_slice(&super::partition::densify(provisional));
+        relabel(label, &into);
     }
     joined
 }
@@ -511,6 +485,7 @@ pub fn absorb_small(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::extract::partition::tests::csr;
 
     /// A `side` × `side` grid of unit spacing on the plane through `origin` spanned by `u`, `v`
     /// (4-neighbour edges), appended to `xyz` and `edges`.
@@ -537,22 +512,6 @@ mod tests {
             }
         }
         start..xyz.len()
-    }
-
-    fn csr(n: usize, edges: &[(u32, u32)]) -> (Vec<usize>, Vec<u32>) {
-        let mut rows = vec![Vec::new(); n];
-        for &(a, b) in edges {
-            rows[a as usize].push(b);
-            rows[b as usize].push(a);
-        }
-        let mut offsets = vec![0];
-        let mut cols = Vec::new();
-        for mut r in rows {
-            r.sort_unstable();
-            cols.extend(r);
-            offsets.push(cols.len());
-        }
-        (offsets, cols)
     }
 
     /// A floor split into four quarter segments, with a wall standing on one edge of it (its own
@@ -650,8 +609,7 @@ mod tests {
         let mut edges: Vec<(u32, u32)> = (0..6).map(|i| (i, i + 1)).collect();
         edges.push((3, 5));
         let (o, c) = csr(7, &edges);
-        let mut label = vec![0, 0, 1, 0, 0, 2, 2];
-        split_connected(&mut label, (&o, &c));
+        let label = split_connected(&[0, 0, 1, 0, 0, 2, 2], (&o, &c));
         // Pieces by size: {3,4}, {5,6} and {0,1} of two nodes, {2} of one.
         assert_ne!(label[0], label[3], "{label:?}");
         assert_eq!(label[3], label[4]);
