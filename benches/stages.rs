@@ -71,6 +71,7 @@ fn stages(c: &mut Criterion) {
     });
     let config = FeaturesConfig {
         graph: GraphMode::Knn,
+        geom_k_auto: false,
         ..Default::default()
     };
     g.bench_function("features k=20 geom_k=40", |b| {

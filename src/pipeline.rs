@@ -32,8 +32,8 @@ pub struct FeaturesConfig {
     pub k: usize,
     /// Neighbours for normals, curvature and convexity (ALGORITHM.md §5.1: k_geom).
     pub geom_k: usize,
-    /// Choose k_geom from the data instead (§13's rule, [`choose_geom_k`]); `geom_k` is then
-    /// ignored.
+    /// Choose k_geom from the data instead (§13's rule, [`choose_geom_k`]; the default): `geom_k`
+    /// is then ignored, and a neighbourhood above [`HOPS_ABOVE`] is gathered by graph hops.
     pub geom_k_auto: bool,
     /// The rule's feature radius (absolute units): the smallest curvature that must separate
     /// parts is 1 / this. `None`: a sixth of the bounding-box diagonal.
@@ -47,12 +47,24 @@ impl Default for FeaturesConfig {
         FeaturesConfig {
             k: 20,
             geom_k: 40,
-            geom_k_auto: false,
+            geom_k_auto: true,
             feature_radius: None,
             graph: GraphMode::Auto,
         }
     }
 }
+
+/// The largest automatic k_geom gathered by a k-NN query; above it the geometry is fitted to the
+/// moments of ⌈√(k_geom / k)⌉ hops of the fine graph instead
+/// ([`geometry::points::from_graph_hops`]), which costs less than the k = 20 query itself.
+///
+/// Measured (issue-4 sweep, mean ARI / mean worst / parts found; seed-2 scenes; held-out layouts
+/// 3–5 at 100k, 0.05 / 0.1 / 0.3% noise): k_geom 40 fixed 0.646 / 0.502 / 77, 0.648 / 0.507 /
+/// 75, 0.82 / 0.81 / 0.43; the rule by k-NN 0.680 / 0.489 / 88, 0.687 / 0.501 / 85, 0.67 /
+/// 0.93 / 0.65, but it asked for 124 neighbours on a 1M-point sphere and `segment` took 5.2 s
+/// against 4.0; hops everywhere 0.642 / 0.497 / 84 (and lost the snowman's big sphere); hops
+/// above 40 (this) 0.673 / 0.501 / 81, 0.663 / 0.557 / 82, 0.67 / 0.93 / 0.37, at 3.8 s.
+pub const HOPS_ABOVE: usize = 40;
 
 /// The bounding-box diagonal over which [`FeaturesConfig::feature_radius`] defaults to a sixth.
 pub const FEATURE_RADIUS_OF_DIAGONAL: f64 = 1.0 / 6.0;
@@ -70,6 +82,9 @@ pub struct ScaleReport {
     pub rule: f64,
     /// The k_geom used: the rule clamped to [20, 160].
     pub geom_k: usize,
+    /// How that neighbourhood is gathered: 0 for the `geom_k` nearest neighbours, else this many
+    /// hops of the fine graph (`geom_k` above [`HOPS_ABOVE`]).
+    pub hops: usize,
     /// Points the estimate was made on.
     pub sampled: usize,
 }
@@ -78,8 +93,9 @@ pub struct ScaleReport {
 /// curvature H_min = 1/R that must separate parts has to exceed the noise σ̂, which with the
 /// neighbourhood's area k·h̄² gives k_geom = ⌈4π σ̂ / (h̄² · 4 · H_min)⌉ = ⌈π σ̂ R / h̄²⌉, clamped to
 /// [20, 160]. σ̂ and h̄² are medians over at most 20,000 points (every ⌈N/20000⌉-th in Morton
-/// order) of their 20-neighbour plane fits.
-pub fn choose_geom_k(xyz: &[Vec3], index: &KnnIndex, feature_radius: f64) -> ScaleReport {
+/// order) of their 20-neighbour plane fits. Above [`HOPS_ABOVE`], the neighbourhood is ⌈√(k_geom /
+/// k)⌉ hops of the k-NN graph (k: the graph's).
+pub fn choose_geom_k(xyz: &[Vec3], index: &KnnIndex, feature_radius: f64, k: usize) -> ScaleReport {
     let n = xyz.len();
     let stride = n.div_ceil(20_000).max(1);
     let sample: Vec<u32> = (0..n).step_by(stride).map(|i| i as u32).collect();
@@ -111,12 +127,19 @@ pub fn choose_geom_k(xyz: &[Vec3], index: &KnnIndex, feature_radius: f64) -> Sca
     } else {
         20.0
     };
+    let geom_k = rule.clamp(20.0, 160.0) as usize;
+    let hops = if geom_k > HOPS_ABOVE {
+        ((geom_k as f64 / k.max(1) as f64).sqrt().ceil() as usize).max(1)
+    } else {
+        0
+    };
     ScaleReport {
         noise: sigma,
         area_per_point: h2,
         feature_radius,
         rule,
-        geom_k: rule.clamp(20.0, 160.0) as usize,
+        geom_k,
+        hops,
         sampled: noise.len(),
     }
 }
@@ -333,11 +356,13 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
                     let d: f64 = (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum();
                     d.sqrt() * FEATURE_RADIUS_OF_DIAGONAL
                 });
-                scale = Some(choose_geom_k(&xyz, &index, radius));
+                scale = Some(choose_geom_k(&xyz, &index, radius, k));
                 laps.lap("scale");
             }
             let kg = scale.map_or(config.geom_k, |s| s.geom_k);
-            let kmax = k.max(kg);
+            let hops = scale.map_or(0, |s| s.hops);
+            // With hops, the query serves the graph alone.
+            let kmax = if hops > 0 { k } else { k.max(kg) };
             let mut knn = vec![u32::MAX; n * k];
             let mut normals = vec![[0.0f32; 3]; n];
             let mut curvature = vec![0.0f32; n];
@@ -358,14 +383,16 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
                         let take = idx.len().min(k);
                         row[..take].copy_from_slice(&idx[..take]);
                         *near = d2.first().map_or(f32::NAN, |d| d.sqrt());
-                        let g = geometry::points::estimate(
-                            &xyz,
-                            s + r,
-                            &idx[..idx.len().min(kg)],
-                            orient.as_ref().map(|o| o[s + r]),
-                        );
-                        *nrm = g.normal;
-                        *curv = g.curvature;
+                        if hops == 0 {
+                            let g = geometry::points::estimate(
+                                &xyz,
+                                s + r,
+                                &idx[..idx.len().min(kg)],
+                                orient.as_ref().map(|o| o[s + r]),
+                            );
+                            *nrm = g.normal;
+                            *curv = g.curvature;
+                        }
                     });
                 progress.advance(block.len as u64);
             });
@@ -375,6 +402,13 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
             let graph = graph::knn::symmetric_union(n, k, &knn);
             drop(knn);
             laps.lap("graph");
+            if hops > 0 {
+                progress.start("geometry (graph hops)", 1);
+                (normals, curvature) =
+                    geometry::points::from_graph_hops(&xyz, &graph, hops, orient.as_deref());
+                progress.finish();
+                laps.lap("geometry hops");
+            }
             let degenerate = normals.iter().filter(|v| v[0].is_nan()).count();
             let mut spacing: Vec<f32> = nearest.into_iter().filter(|d| d.is_finite()).collect();
             let median = if spacing.is_empty() {

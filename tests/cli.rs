@@ -102,6 +102,8 @@ fn parameters_are_checked() {
             &input,
             &"-o",
             &out,
+            &"--geom-k",
+            &"30",
             &"--feature-radius",
             &"0.5",
         ],

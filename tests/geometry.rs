@@ -8,6 +8,7 @@ fn config(k: usize, geom_k: usize) -> FeaturesConfig {
     FeaturesConfig {
         k,
         geom_k,
+        geom_k_auto: false,
         graph: GraphMode::Knn,
         ..Default::default()
     }
@@ -173,5 +174,71 @@ fn data_driven_geom_k_measures_noise_and_spacing() {
         b.rule
     );
     assert!((20..=160).contains(&a.geom_k) && (20..=160).contains(&b.geom_k));
-    assert_eq!(auto(40_000, 0.0).geom_k, 20);
+    let flat = auto(40_000, 0.0);
+    assert_eq!(flat.geom_k, 20);
+    // Above 40 neighbours the neighbourhood is ⌈√(k_geom / 20)⌉ hops of the graph.
+    assert_eq!(
+        (flat.hops, a.hops),
+        (0, 2),
+        "k_geom {} → {} hops",
+        a.geom_k,
+        a.hops
+    );
+    assert_eq!(b.hops, 3, "k_geom {} → {} hops", b.geom_k, b.hops);
+}
+
+/// |H|·R, normal errors (degrees) and the convex fraction on the unit sphere of `noise`, with
+/// the geometry of `hops` hops of the 20-NN graph.
+fn sphere_by_hops(noise: f64, hops: usize) -> (f64, f64, f64) {
+    let s = sample(Shape::Sphere, 100_000, noise, Order::Shuffled, 11);
+    let cloud = to_cloud(&s, true);
+    let f = features(&cloud, &config(20, 20), &NoProgress);
+    let input = cloud.normals.as_ref().expect("normals");
+    let orient: Vec<[f32; 3]> = f.order.iter().map(|&i| input[i as usize]).collect();
+    let (normals, curvature) =
+        hagg::geometry::points::from_graph_hops(&f.xyz, &f.graph, hops, Some(&orient));
+    let (mut h, mut err, mut convex) = (Vec::new(), Vec::new(), 0usize);
+    for (sorted, &i) in f.order.iter().enumerate() {
+        let t = s.normals[i as usize];
+        let n = normals[sorted];
+        let c = n[0] as f64 * t[0] + n[1] as f64 * t[1] + n[2] as f64 * t[2];
+        err.push(c.abs().min(1.0).acos().to_degrees());
+        h.push(curvature[sorted].abs() as f64);
+        convex += (curvature[sorted] >= 0.0) as usize;
+    }
+    (
+        super::common::median(&h),
+        super::common::quantile(&err, 0.95),
+        convex as f64 / f.order.len() as f64,
+    )
+}
+
+#[test]
+fn graph_hop_geometry_measures_the_sphere() {
+    for hops in [1, 2, 3] {
+        let (h, p95, convex) = sphere_by_hops(0.0, hops);
+        assert!((0.9..=1.1).contains(&h), "{hops} hops: median |H|R = {h}");
+        assert!(
+            p95 < 1.0,
+            "{hops} hops: 95th percentile normal error {p95}°"
+        );
+        assert!(convex >= 0.99, "{hops} hops: {convex} convex");
+    }
+    // Noise σ = 0.1 × the spacing, as in `noisy_sphere_is_reported_at_both_neighbourhoods`:
+    // two hops (about 80 points, the nearer weighted more) are nearer 1/R than 40 neighbours.
+    let (hop2, _, _) = sphere_by_hops(0.0011, 2);
+    let s = sample(Shape::Sphere, 100_000, 0.0011, Order::Shuffled, 11);
+    let f = features(&to_cloud(&s, true), &config(20, 40), &NoProgress);
+    let h: Vec<f64> = f
+        .geometry
+        .curvature
+        .iter()
+        .map(|&c| c.abs() as f64)
+        .collect();
+    let knn40 = super::common::median(&h);
+    eprintln!("noisy sphere, median |H|·R: k_geom 40 → {knn40:.3}, 2 hops → {hop2:.3}");
+    assert!(
+        (hop2 - 1.0).abs() < (knn40 - 1.0).abs(),
+        "2 hops {hop2}, k_geom 40 {knn40}"
+    );
 }

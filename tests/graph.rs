@@ -73,6 +73,7 @@ fn knn_graph_is_symmetric_union() {
         &FeaturesConfig {
             k: 15,
             geom_k: 30,
+            geom_k_auto: false,
             graph: GraphMode::Knn,
             ..Default::default()
         },

@@ -88,6 +88,10 @@ fn salient_seeds_keep_the_snowman_apart_under_a_stronger_shape_factor() {
             c.pyramid.rescale =
                 Rescale::Normalized(Rescale::aggregate_shape_factors(1.0, 1.0, &shape));
             c.seeds = seeds;
+            // The failure shown here is k_geom 40's: with the automatic neighbourhood coupling
+            // seeds find the big sphere too.
+            c.features.geom_k_auto = false;
+            c.features.geom_k = 40;
         }
     };
     let (coupling, _) =
@@ -131,6 +135,9 @@ fn relative_boundaries_keep_a_plain_slab_whole_under_salient_seeds() {
             Rescale::Normalized(Rescale::aggregate_shape_factors(1.0, 1.0, &shape));
         config.seeds = SeedRule::Salient;
         config.detect.max_relative = max_relative;
+        // k_geom 40's failure: with the automatic neighbourhood the slab is whole either way.
+        config.features.geom_k_auto = false;
+        config.features.geom_k = 40;
         let seg = segment(&cloud, &config, &NoProgress);
         let label = hagg::pipeline::int_to_input_order(&seg.features, cloud.len(), &seg.label);
         let predicted: Vec<i64> = label.iter().map(|&x| x as i64).collect();
@@ -495,11 +502,11 @@ fn bad_hierarchy_parameters_are_refused() {
 fn eight_part_scene_partition() {
     // Box, sphere and upright torus on it, a table on four thin legs beside it; noise 0.1% of the
     // scene's 4-unit size. The prototype of ALGORITHM.md §13 reached ARI 0.93 at 100k on one
-    // scene. One scene is one draw of a bimodal outcome: with the defaults these six seeds give
-    // ARI 0.66 / 0.95 / 0.79 / 0.94 / 0.83 / 0.66 (the low ones: a box face or the table with its
-    // legs taken as one part); the paper's curvature statistics lose the sphere entirely at seed
-    // 4. So: the sphere and the torus are refined features in every scene, the median ARI is at
-    // least 0.75, the best at least 0.9 and none collapses below 0.6.
+    // scene. With the automatic geometry neighbourhood these six seeds give ARI 0.943–0.949; with
+    // k_geom 40, the default until 2026-12-15, the outcome was bimodal, 0.66 / 0.95 / 0.79 / 0.94
+    // / 0.83 / 0.66 (the low ones: a box face or the table with its legs taken as one part), and
+    // the paper's curvature statistics lose the sphere entirely at seed 4. So: the sphere and the
+    // torus are refined features in every scene, and every ARI is at least 0.9.
     let parts = synthetic::eight_parts();
     let mut aris = Vec::new();
     for seed in [1, 2, 3, 4, 5, 6] {
@@ -523,11 +530,7 @@ fn eight_part_scene_partition() {
             );
         }
     }
-    let mut sorted = aris.clone();
-    sorted.sort_by(f64::total_cmp);
-    assert!(sorted[2] >= 0.75, "median ARI, per seed {aris:?}");
-    assert!(sorted[5] >= 0.9, "best ARI, per seed {aris:?}");
-    assert!(sorted[0] >= 0.6, "worst ARI, per seed {aris:?}");
+    assert!(aris.iter().all(|&a| a >= 0.9), "ARI per seed {aris:?}");
 }
 
 /// A face counts as found at this IoU with one aggregate.
@@ -805,7 +808,8 @@ fn the_kn_floor_takes_normal_noise_out_of_a_planes_curvature() {
 
 /// `--planar` on the building scan (ISSUE: ARI ≥ 0.6 against `segment_index`; PCL's region
 /// growing tuned by hand: 0.30). Its planes come out of the hierarchy in pieces; `--rest planes`
-/// (the `--planar` default) merges them (measured: 0.747, and 0.428 with `--rest connected`).
+/// (the `--planar` default) merges them (measured: 0.783, and 0.393 with `--rest connected`;
+/// with k_geom 40, the default until 2026-12-15, 0.747 and 0.428).
 #[test]
 fn planar_building_scan_is_split_into_its_planes() {
     let dir = tempdir("building");
@@ -856,11 +860,12 @@ fn planar_building_scan_is_split_into_its_planes() {
 }
 
 /// `--planar` on city blocks (`hagg generate blocks`), its 36 faces as the truth: the planes
-/// are found at ARI ≥ 0.9 (measured 0.973 / 0.960 on layouts 1 and 2, 0.906 / 0.898 without the
-/// boundary snapping; `scripts/sweep.sh` with `SCENES="blocks:1 blocks:2 blocks:3" TRUTH=face`
-/// gives the whole grid), far above the connected rest (0.37 / 0.24), and the ground slab's top
+/// are found at ARI ≥ 0.9 (measured 0.972 / 0.972 on layouts 1 and 2; with k_geom 40 0.973 /
+/// 0.960, and 0.906 / 0.898 without the boundary snapping; `scripts/sweep.sh` with
+/// `SCENES="blocks:1 blocks:2 blocks:3" TRUTH=face` gives the whole grid), far above the
+/// connected rest (0.40 / 0.44; 0.37 / 0.24 with k_geom 40), and the ground slab's top
 /// and bottom, parallel 0.2 apart, stay apart (without the growth cap, `--plane-growth 1e9`,
-/// they merge: 0.53 / 0.53).
+/// they merge: 0.53 / 0.53 with k_geom 40).
 #[test]
 fn planar_blocks_are_split_into_their_faces() {
     use hagg::aggregate::stats::ShapeFactors;

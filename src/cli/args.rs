@@ -32,7 +32,7 @@ pub enum Command {
     ///
     /// Every input point is written, in input order, with every property it had (a property
     /// already called nx, ny, nz or curvature is kept as <name>_input). Added, as float32:
-    /// nx ny nz, the unit normal (covariance of the --geom-k nearest neighbours; for meshes the
+    /// nx ny nz, the unit normal (covariance of the --geom-k neighbourhood; for meshes the
     /// area-weighted face normals), oriented by the input's normals when it has them, unoriented
     /// otherwise; curvature, signed: for point sets the mean curvature H in 1/length (1/R on a
     /// sphere of radius R), for meshes the paper's ±|δ| in length units; positive where the
@@ -93,12 +93,15 @@ pub struct FeaturesArgs {
     /// more of the surface into each point's neighbourhood and slows everything linearly.
     #[arg(long, default_value_t = 20, value_name = "K")]
     pub k: usize,
-    /// Neighbours used to estimate normals, curvature and convexity (k_geom ≥ 3), or `auto` to
-    /// choose them from the data: enough that the curvature of a part of --feature-radius stands
-    /// above the measured noise at the measured point spacing (ALGORITHM.md §13; 20–160, written
-    /// to the report). Larger values smooth noise away but blur thin parts and sharp edges;
-    /// separate from --k.
-    #[arg(long, default_value = "40", value_name = "K|auto", value_parser = parse_geom_k)]
+    /// Neighbours used to estimate normals, curvature and convexity (k_geom ≥ 3), or `auto` (the
+    /// default) to choose them from the data: enough that the curvature of a part of
+    /// --feature-radius stands above the measured noise at the measured point spacing
+    /// (ALGORITHM.md §13; 20–160, written to the report's `scale`). Up to 40 they are the nearest
+    /// neighbours; beyond, the points within ⌈√(k_geom/k)⌉ steps of the graph (weighted by the
+    /// paths that reach them), which costs less than a larger query. A number K always means the
+    /// K nearest. Larger neighbourhoods smooth
+    /// noise away but blur thin parts and sharp edges; separate from --k.
+    #[arg(long, default_value = "auto", value_name = "K|auto", value_parser = parse_geom_k)]
     pub geom_k: GeomK,
     /// With --geom-k auto: the radius of the smallest rounded part that must stand out, in the
     /// input's units (default: a sixth of the bounding box's diagonal).

@@ -136,6 +136,162 @@ pub fn plane_residual(xyz: &[Vec3], i: usize, nbrs: &[u32]) -> Option<f64> {
     Some((eigenvalues(&cov)[0].max(0.0) / m).sqrt())
 }
 
+/// Normals and curvature from the moments of each point's neighbourhood of `hops` steps in
+/// `graph`, for a neighbourhood larger than a k-NN query should pay for (ALGORITHM.md §13, the
+/// automatic k_geom above [`crate::pipeline::HOPS_ABOVE`]).
+///
+/// Every point carries the moments (1, q, q qᵀ) of q = p − o (o the bounding box's centre, in
+/// f64); one hop replaces each point's moments by the sum of its own and its graph neighbours',
+/// so after h hops a point holds the moments of its h-step neighbourhood, each point counted by
+/// the number of paths that reach it (the nearer, the more: a smooth weighting that falls off
+/// with graph distance). The plane fit, δ and ρ̄² of [`estimate`] are then read from those
+/// moments: the weighted centroid c, the covariance E[q qᵀ] − c cᵀ, δ = p − c,
+/// ρ̄² = E‖q − p‖² − E((q − p)·n)² and H = 2 (δ·n) / ρ̄². The point itself is part of its own
+/// moments (where [`estimate`] leaves it out).
+///
+/// # Parameters
+/// - `graph`: symmetric, over the same points; `hops` ≥ 1.
+/// - `orient`: per-point reference directions (input normals) the normals are flipped to agree
+///   with.
+///
+/// # Complexity
+/// O(N · degree · hops) additions of 10 numbers, parallel over points; each sum adds its terms
+/// in row order, so the result is the same for any thread count. Memory: one array of 80 bytes
+/// a point (two for hops ≥ 3); the last hop is fused with the fit.
+pub fn from_graph_hops(
+    xyz: &[Vec3],
+    graph: &crate::graph::NeighborGraph,
+    hops: usize,
+    orient: Option<&[Vec3]>,
+) -> (Vec<Vec3>, Vec<f32>) {
+    use rayon::prelude::*;
+    type Moments = [f64; 10];
+    let n = xyz.len();
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in xyz {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a] as f64);
+            hi[a] = hi[a].max(p[a] as f64);
+        }
+    }
+    let o: [f64; 3] = std::array::from_fn(|a| if n > 0 { 0.5 * (lo[a] + hi[a]) } else { 0.0 });
+    let rel = |i: usize| -> [f64; 3] { std::array::from_fn(|a| xyz[i][a] as f64 - o[a]) };
+    let own = |i: usize| -> Moments {
+        let q = rel(i);
+        [
+            1.0,
+            q[0],
+            q[1],
+            q[2],
+            q[0] * q[0],
+            q[0] * q[1],
+            q[0] * q[2],
+            q[1] * q[1],
+            q[1] * q[2],
+            q[2] * q[2],
+        ]
+    };
+    let add = |acc: &mut Moments, m: &Moments| {
+        for (a, b) in acc.iter_mut().zip(m) {
+            *a += b;
+        }
+    };
+    // One hop from moments given per point by `m`.
+    let hop = |i: usize, m: &dyn Fn(usize) -> Moments| -> Moments {
+        let mut acc = m(i);
+        for &j in graph.neighbors(i) {
+            add(&mut acc, &m(j as usize));
+        }
+        acc
+    };
+    let mut carried: Option<Vec<Moments>> = None;
+    for _ in 1..hops.max(1) {
+        let next: Vec<Moments> = match &carried {
+            None => (0..n)
+                .into_par_iter()
+                .with_min_len(2048)
+                .map(|i| hop(i, &own))
+                .collect(),
+            Some(m) => (0..n)
+                .into_par_iter()
+                .with_min_len(2048)
+                .map(|i| hop(i, &|j| m[j]))
+                .collect(),
+        };
+        carried = Some(next);
+    }
+    let fits: Vec<(Vec3, f32)> = (0..n)
+        .into_par_iter()
+        .with_min_len(2048)
+        .map(|i| {
+            let m = match &carried {
+                None => hop(i, &own),
+                Some(c) => hop(i, &|j| c[j]),
+            };
+            let g = from_moments(&m, rel(i), orient.map(|o| o[i]));
+            (g.normal, g.curvature)
+        })
+        .collect();
+    fits.into_iter().unzip()
+}
+
+/// The geometry of a point at `p` (in the moments' frame) from the weighted moments
+/// `[Σw, Σw q (3), Σw q qᵀ (6: xx xy xz yy yz zz)]` of its neighbourhood, as [`estimate`]
+/// defines it; [`PointGeometry::UNDEFINED`] for fewer than 3 points' weight or a degenerate
+/// spread.
+fn from_moments(m: &[f64; 10], p: [f64; 3], orient: Option<Vec3>) -> PointGeometry {
+    let w = m[0];
+    if !(w > 2.0) {
+        return PointGeometry::UNDEFINED;
+    }
+    let c = [m[1] / w, m[2] / w, m[3] / w];
+    let e2 = [m[4] / w, m[5] / w, m[6] / w, m[7] / w, m[8] / w, m[9] / w];
+    let cov = [
+        e2[0] - c[0] * c[0],
+        e2[1] - c[0] * c[1],
+        e2[2] - c[0] * c[2],
+        e2[3] - c[1] * c[1],
+        e2[4] - c[1] * c[2],
+        e2[5] - c[2] * c[2],
+    ];
+    let ev = eigenvalues(&cov);
+    let trace = ev[0].max(0.0) + ev[1].max(0.0) + ev[2].max(0.0);
+    if !(trace > 0.0) || ev[1] <= 1e-12 * ev[2] {
+        return PointGeometry::UNDEFINED;
+    }
+    let Some(mut n) = eigenvector(&cov, ev[0]) else {
+        return PointGeometry::UNDEFINED;
+    };
+    if let Some(o) = orient {
+        if (n[0] * o[0] as f64 + n[1] * o[1] as f64 + n[2] * o[2] as f64) < 0.0 {
+            n = [-n[0], -n[1], -n[2]];
+        }
+    }
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    // With r = q − p: E r = c − p, E‖r‖² = tr E2 − 2 p·c + ‖p‖², E(r·n)² = nᵀE2n − 2(p·n)(c·n)
+    // + (p·n)²; δ = p − c.
+    let delta_n = dot(p, n) - dot(c, n);
+    let r2 = e2[0] + e2[3] + e2[5] - 2.0 * dot(p, c) + dot(p, p);
+    let ne2n = n[0] * n[0] * e2[0]
+        + n[1] * n[1] * e2[3]
+        + n[2] * n[2] * e2[5]
+        + 2.0 * (n[0] * n[1] * e2[1] + n[0] * n[2] * e2[2] + n[1] * n[2] * e2[4]);
+    let (pn, cn) = (dot(p, n), dot(c, n));
+    let rn2 = ne2n - 2.0 * pn * cn + pn * pn;
+    let rho2 = r2 - rn2;
+    let curvature = if rho2 > 0.0 {
+        2.0 * delta_n / rho2
+    } else {
+        0.0
+    };
+    PointGeometry {
+        normal: [n[0] as f32, n[1] as f32, n[2] as f32],
+        curvature: curvature as f32,
+        surface_variation: (ev[0].max(0.0) / trace) as f32,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
