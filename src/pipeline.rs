@@ -40,6 +40,20 @@ pub struct FeaturesConfig {
     pub feature_radius: Option<f64>,
     /// Which graph to build.
     pub graph: GraphMode,
+    /// Orient the normals of a point set without input normals consistently, by propagation
+    /// over the graph ([`geometry::orient::propagate`], `--orient propagate`). `false` (the
+    /// default) leaves the PCA normals unoriented, and similarity then uses the orientation-free
+    /// convexity test (§5.2).
+    ///
+    /// Not the default by measurement (with the convex tolerance of
+    /// [`crate::similarity::CONVEX_TOLERANCE`], against unoriented normals; mean ARI / mean worst
+    /// / parts found): issue-4 grid 0.695 / 0.564 / 82 against 0.673 / 0.501 / 81; seed-2 scenes
+    /// 0.649 / 0.526 / 77 against 0.663 / 0.557 / 82; held-out layouts 3–5 at 100k 0.90 / 0.83 /
+    /// 0.65 against 0.67 / 0.93 / 0.37; `hagg generate eight-parts` seeds 1–6 0.94–0.95 against
+    /// 0.67 on seed 1. But on the sphere on the cube the tree crosses the tangential contact and
+    /// turns the sphere inside out, and the cube then falls into its faces (ARI 0.26 against
+    /// 0.955); and it costs 0.36 s at 1M points, sequential (`features` +25%).
+    pub orient: bool,
 }
 
 impl Default for FeaturesConfig {
@@ -50,6 +64,7 @@ impl Default for FeaturesConfig {
             geom_k_auto: true,
             feature_radius: None,
             graph: GraphMode::Auto,
+            orient: false,
         }
     }
 }
@@ -234,7 +249,8 @@ pub struct FeaturesReport {
     pub degenerate_neighbourhoods: usize,
     /// Median distance to the nearest other point (absolute units), k-NN graphs only.
     pub median_spacing: Option<f64>,
-    /// `input normals`, `mesh winding`, or `unoriented` (PCA normals have no inside).
+    /// `input normals`, `mesh winding`, `propagated` (PCA normals oriented over the graph), or
+    /// `unoriented` (PCA normals with no inside, `--orient none`).
     pub normal_orientation: &'static str,
     /// The geometry neighbourhood used (k-NN graphs; 0 for meshes).
     pub geom_k: usize,
@@ -409,6 +425,13 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
                 progress.finish();
                 laps.lap("geometry hops");
             }
+            let propagated = orient.is_none() && config.orient;
+            if propagated {
+                progress.start("orienting normals", 1);
+                geometry::orient::propagate(&xyz, &graph, &mut normals, &mut curvature);
+                progress.finish();
+                laps.lap("orient");
+            }
             let degenerate = normals.iter().filter(|v| v[0].is_nan()).count();
             let mut spacing: Vec<f32> = nearest.into_iter().filter(|d| d.is_finite()).collect();
             let median = if spacing.is_empty() {
@@ -424,7 +447,7 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
                     normals,
                     curvature,
                     area: None,
-                    oriented: orient.is_some(),
+                    oriented: orient.is_some() || propagated,
                     degenerate,
                 },
                 None,
@@ -442,6 +465,7 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
         normal_orientation: match (mode, orient.is_some()) {
             (_, true) => "input normals",
             (GraphMode::Mesh, false) => "mesh winding",
+            _ if geometry.oriented => "propagated",
             _ => "unoriented",
         },
         geom_k: if mode == GraphMode::Mesh {

@@ -23,6 +23,10 @@ pub struct SimilarityParams {
     pub eta: f64,
     /// λ, the weight of the normal angle in the crease term (paper 0.5).
     pub lambda: f64,
+    /// With oriented normals on a point set, a point is concave only where its curvature is
+    /// below −`convex_tolerance` × the median |curvature| ([`convex_threshold`]); 0 is the
+    /// paper's sign test.
+    pub convex_tolerance: f64,
 }
 
 impl Default for SimilarityParams {
@@ -31,6 +35,7 @@ impl Default for SimilarityParams {
             alpha: 0.5,
             eta: 0.6,
             lambda: 0.5,
+            convex_tolerance: CONVEX_TOLERANCE,
         }
     }
 }
@@ -58,6 +63,41 @@ pub fn kappa(geometry: &Geometry, i: usize) -> f64 {
     }
 }
 
+/// The default [`SimilarityParams::convex_tolerance`].
+///
+/// The paper's convexity is the sign of δ·n (§1.1), and on a noisy flat surface that sign is a
+/// coin flip: a convex crease's band then borders as many "concave" points as a concave one's,
+/// and ξ cuts both alike, so a box on a slab (both flat, joined by a concave crease) is not told
+/// from the slab. Counting points flat within the noise as convex makes only concave creases
+/// cut (the minima rule). It needs an inside: input normals, or normals oriented by propagation
+/// ([`crate::geometry::orient`]). Measured on the issue-4 grid's 100k and 400k cells (mean ARI /
+/// mean worst / parts found; unoriented, the default until 2026-12-15: 0.692 / 0.554 / 45): the
+/// scenes' true normals with the paper's sign test 0.711 / 0.549 / 41, with tolerance 1 0.722 /
+/// 0.635 / 49, 2 0.730 / 0.629 / 48; propagated normals with tolerance 1 0.680 / 0.571 / 46, 2
+/// 0.738 / 0.591 / 46.
+pub const CONVEX_TOLERANCE: f64 = 2.0;
+
+/// The curvature below which a point of `geometry` counts as concave: −tolerance × the median
+/// |curvature| for oriented point sets, 0 (the paper's sign test) for meshes and unoriented
+/// normals.
+pub fn convex_threshold(geometry: &Geometry, tolerance: f64) -> f32 {
+    if !geometry.oriented || geometry.area.is_some() || tolerance <= 0.0 {
+        return 0.0;
+    }
+    let mut h: Vec<f32> = geometry
+        .curvature
+        .iter()
+        .map(|c| c.abs())
+        .filter(|c| c.is_finite())
+        .collect();
+    if h.is_empty() {
+        return 0.0;
+    }
+    let m = h.len() / 2;
+    let median = *h.select_nth_unstable_by(m, f32::total_cmp).1;
+    -(tolerance as f32) * median
+}
+
 /// Computes ω for every edge of `graph`.
 ///
 /// # Complexity
@@ -69,6 +109,8 @@ pub fn edge_weights(
     params: &SimilarityParams,
 ) -> EdgeWeights {
     let oriented = geometry.oriented;
+    let concave_below = convex_threshold(geometry, params.convex_tolerance);
+    let convex = |i: usize| !(geometry.curvature[i] < concave_below);
     // (κ_ij, ξ_ij) for entries with j > i; other entries filled from the mirror.
     let terms = |i: usize, j: usize| -> (f64, f64) {
         let k = (kappa(geometry, i) - kappa(geometry, j)).abs();
@@ -78,7 +120,7 @@ pub fn edge_weights(
         }
         let (same, theta) = if oriented {
             let c = dot(ni, nj).clamp(-1.0, 1.0);
-            (geometry.convex(i) == geometry.convex(j), c.acos())
+            (convex(i) == convex(j), c.acos())
         } else {
             edge_convexity(ni, geometry.curvature[i], nj, geometry.curvature[j])
         };

@@ -58,6 +58,46 @@ fn sphere_curvature_and_normals() {
 }
 
 #[test]
+fn propagated_normals_point_out_of_closed_surfaces() {
+    // A sphere and a bumpy sphere 3 apart, no input normals: each connected piece is oriented
+    // along its spanning tree, then turned to point away from its centre.
+    let s = sample(Shape::Sphere, 30_000, 0.0, Order::Shuffled, 4);
+    let b = sample(Shape::BumpySphere, 60_000, 0.001, Order::Shuffled, 5);
+    let mut xyz = s.xyz.clone();
+    xyz.extend(b.xyz.iter().map(|p| [p[0] + 3.0, p[1], p[2]]));
+    let mut truth = s.normals.clone();
+    truth.extend(b.normals.iter().copied());
+    let both = hagg::synthetic::Sample {
+        xyz,
+        normals: truth.clone(),
+    };
+    let cloud = to_cloud(&both, false);
+    let propagate = FeaturesConfig {
+        orient: true,
+        ..Default::default()
+    };
+    let f = features(&cloud, &propagate, &NoProgress);
+    assert_eq!(f.report.normal_orientation, "propagated");
+    let (mut outward, mut convex) = (0usize, 0usize);
+    for (sorted, &i) in f.order.iter().enumerate() {
+        let (n, t) = (f.geometry.normals[sorted], truth[i as usize]);
+        outward += (n[0] as f64 * t[0] + n[1] as f64 * t[1] + n[2] as f64 * t[2] > 0.0) as usize;
+        convex += (i < 30_000 && f.geometry.convex(sorted)) as usize;
+    }
+    let m = f.order.len();
+    assert!(
+        outward as f64 >= 0.999 * m as f64,
+        "{outward} of {m} normals outward"
+    );
+    assert!(
+        convex >= 29_900,
+        "{convex} of the sphere's 30000 points convex"
+    );
+    let f = features(&cloud, &FeaturesConfig::default(), &NoProgress);
+    assert_eq!(f.report.normal_orientation, "unoriented");
+}
+
+#[test]
 fn inside_out_sphere_is_concave() {
     let mut s = sample(Shape::Sphere, 20_000, 0.0, Order::Shuffled, 5);
     for n in &mut s.normals {

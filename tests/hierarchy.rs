@@ -455,6 +455,7 @@ fn bad_hierarchy_parameters_are_refused() {
     for (args, needle) in [
         (vec!["--s1", "0.6", "--s2", "0.5"], "--s1"),
         (vec!["--alpha", "-1"], "--alpha"),
+        (vec!["--convex-tolerance", "-1"], "--convex-tolerance"),
         (vec!["--k", "2"], "--k"),
         (vec!["--eta", "1.5"], "--eta"),
         (vec!["--delta1", "0.7"], "--delta1"),
@@ -808,8 +809,9 @@ fn the_kn_floor_takes_normal_noise_out_of_a_planes_curvature() {
 
 /// `--planar` on the building scan (ISSUE: ARI ≥ 0.6 against `segment_index`; PCL's region
 /// growing tuned by hand: 0.30). Its planes come out of the hierarchy in pieces; `--rest planes`
-/// (the `--planar` default) merges them (measured: 0.783, and 0.393 with `--rest connected`;
-/// with k_geom 40, the default until 2026-12-15, 0.747 and 0.428).
+/// (the `--planar` default) merges them (measured: 0.769, and 0.316 with `--rest connected`;
+/// with k_geom 40 and the paper's convexity sign test, the defaults until 2026-12-15, 0.747 and
+/// 0.428).
 #[test]
 fn planar_building_scan_is_split_into_its_planes() {
     let dir = tempdir("building");
@@ -907,4 +909,39 @@ fn planar_blocks_are_split_into_their_faces() {
             "layout {layout}: the slab's two sides are one segment"
         );
     }
+}
+
+/// Oriented normals (`--orient propagate`) with the convex tolerance: on the sweep's 8-part
+/// scene (100k points, noise 0.1% of the diagonal) the box under the sphere and torus is whole,
+/// where the paper's sign test (`--convex-tolerance 0`), which makes noisy flat points convex or
+/// concave at random, leaves it merged with its surroundings (measured box IoU 0.99 and ARI 0.944
+/// against 0.85 and 0.768; unoriented normals give the latter too).
+#[test]
+fn the_convex_tolerance_keeps_the_box_of_the_eight_part_scene_whole() {
+    let parts = synthetic::eight_parts();
+    let noise = 0.001 * synthetic::scene_diagonal(&parts);
+    let scene = synthetic::scene_with(&parts, 100_000, noise, 1.0, 1);
+    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let truth: Vec<i64> = scene.labels.iter().map(|&x| x as i64).collect();
+    let run = |tolerance: f64| {
+        let mut config = SegmentConfig::default();
+        config.features.orient = true;
+        config.similarity.convex_tolerance = tolerance;
+        let seg = segment(&cloud, &config, &NoProgress);
+        assert_eq!(seg.features.report.normal_orientation, "propagated");
+        let label = hagg::pipeline::int_to_input_order(&seg.features, cloud.len(), &seg.label);
+        let predicted: Vec<i64> = label.iter().map(|&x| x as i64).collect();
+        let s = hagg::score::score(&predicted, &truth, None);
+        (s.ari, s.parts[0].2)
+    };
+    let (ari, box_iou) = run(hagg::similarity::CONVEX_TOLERANCE);
+    let (sign_ari, sign_box) = run(0.0);
+    assert!(
+        ari >= 0.9 && box_iou >= 0.95,
+        "ARI {ari}, box IoU {box_iou} (sign test: {sign_ari}, {sign_box})"
+    );
+    assert!(
+        sign_box < box_iou - 0.05,
+        "sign test: box IoU {sign_box} against {box_iou}"
+    );
 }

@@ -33,8 +33,8 @@ pub enum Command {
     /// Every input point is written, in input order, with every property it had (a property
     /// already called nx, ny, nz or curvature is kept as <name>_input). Added, as float32:
     /// nx ny nz, the unit normal (covariance of the --geom-k neighbourhood; for meshes the
-    /// area-weighted face normals), oriented by the input's normals when it has them, unoriented
-    /// otherwise; curvature, signed: for point sets the mean curvature H in 1/length (1/R on a
+    /// area-weighted face normals), oriented by the input's normals when it has them, by
+    /// propagation over the graph with --orient propagate, unoriented otherwise; curvature, signed: for point sets the mean curvature H in 1/length (1/R on a
     /// sphere of radius R), for meshes the paper's ±|δ| in length units; positive where the
     /// surface is convex along the written normal. Points whose coordinates are not finite, or
     /// whose neighbourhood defines no plane, get NaN.
@@ -79,6 +79,17 @@ pub enum GraphArg {
     Mesh,
 }
 
+/// How normals without an input orientation are oriented.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OrientArg {
+    /// Consistently over the graph: a spanning tree along the most parallel normals, each
+    /// connected piece turned to point away from its centre.
+    Propagate,
+    /// Not at all: PCA normals keep arbitrary signs, and convexity is compared edge by edge
+    /// (ALGORITHM.md §5.2).
+    None,
+}
+
 /// `hagg features`.
 #[derive(Debug, clap::Args)]
 pub struct FeaturesArgs {
@@ -110,6 +121,13 @@ pub struct FeaturesArgs {
     /// Which fine graph to build.
     #[arg(long, value_enum, default_value_t = GraphArg::Auto)]
     pub graph: GraphArg,
+    /// How the normals of a point set without input normals are oriented (input normals and a
+    /// mesh's winding orient them otherwise). Oriented normals are written as such, and let the
+    /// similarity tell convex from concave points (--convex-tolerance); `propagate` is better on
+    /// most measured scenes but turns an object resting tangentially on another inside out
+    /// (README).
+    #[arg(long, value_enum, default_value_t = OrientArg::None)]
+    pub orient: OrientArg,
     /// Write PLY as ascii instead of binary little-endian.
     #[arg(long)]
     pub ascii: bool,
@@ -259,6 +277,17 @@ pub struct HierarchyArgs {
     /// λ: how strongly a normal angle across a concave crease lowers similarity.
     #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
     pub lambda: f64,
+    /// With oriented normals on a point set: a point counts as concave only where its curvature
+    /// is below −T × the median |curvature| (the noise level on scenes that are mostly smooth),
+    /// so noisy flat surfaces count as convex and only concave creases cut. 0: the paper's sign
+    /// test.
+    #[arg(
+        long,
+        default_value_t = 2.0,
+        allow_negative_numbers = true,
+        value_name = "T"
+    )]
+    pub convex_tolerance: f64,
     /// ρ: sensitivity of coarse couplings to the aggregates' mean curvature difference.
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub rho: f64,

@@ -1,8 +1,8 @@
 //! Validation of the command line into library configs: the only place that refuses parameters.
 
 use super::args::{
-    DetectArg, FeaturesArgs, GeomK, GraphArg, MultiscaleArg, RelaxArg, RenderArgs, RescaleArg,
-    RestArg, SeedsArg, SegmentArgs, ViewArg,
+    DetectArg, FeaturesArgs, GeomK, GraphArg, MultiscaleArg, OrientArg, RelaxArg, RenderArgs,
+    RescaleArg, RestArg, SeedsArg, SegmentArgs, ViewArg,
 };
 use crate::error::{Error, Result};
 use crate::io;
@@ -85,6 +85,7 @@ pub fn features(args: &FeaturesArgs) -> Result<FeaturesConfig> {
         },
         geom_k_auto: args.geom_k == GeomK::Auto,
         feature_radius: args.feature_radius,
+        orient: args.orient == OrientArg::Propagate,
         graph: match args.graph {
             GraphArg::Auto => GraphMode::Auto,
             GraphArg::Knn => GraphMode::Knn,
@@ -192,6 +193,11 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
     check("--lambda", finite_nonneg(h.lambda), || {
         format!("{} must be ≥ 0", h.lambda)
     })?;
+    check(
+        "--convex-tolerance",
+        finite_nonneg(h.convex_tolerance),
+        || format!("{} must be ≥ 0", h.convex_tolerance),
+    )?;
     check("--rho", finite_nonneg(h.rho), || {
         format!("{} must be ≥ 0", h.rho)
     })?;
@@ -331,6 +337,7 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             alpha: h.alpha,
             eta: h.eta,
             lambda: h.lambda,
+            convex_tolerance: h.convex_tolerance,
         },
         pyramid: crate::aggregate::PyramidConfig {
             coarsen: crate::aggregate::coarsen::CoarsenParams {

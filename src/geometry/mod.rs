@@ -6,6 +6,7 @@
 
 pub mod eigen;
 pub mod mesh;
+pub mod orient;
 pub mod points;
 
 use crate::math::Vec3;
