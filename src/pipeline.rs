@@ -71,14 +71,16 @@ impl Default for FeaturesConfig {
 
 /// The largest automatic k_geom gathered by a k-NN query; above it the geometry is fitted to the
 /// moments of ⌈√(k_geom / k)⌉ hops of the fine graph instead
-/// ([`geometry::points::from_graph_hops`]), which costs less than the k = 20 query itself.
+/// ([`geometry::points::from_graph_hops`]), which costs a fraction of a larger query (3 hops:
+/// 0.25 s at 1M points, where 40 neighbours instead of 20 cost 0.4 s more).
 ///
 /// Measured (issue-4 sweep, mean ARI / mean worst / parts found; seed-2 scenes; held-out layouts
 /// 3–5 at 100k, 0.05 / 0.1 / 0.3% noise): k_geom 40 fixed 0.646 / 0.502 / 77, 0.648 / 0.507 /
 /// 75, 0.82 / 0.81 / 0.43; the rule by k-NN 0.680 / 0.489 / 88, 0.687 / 0.501 / 85, 0.67 /
 /// 0.93 / 0.65, but it asked for 124 neighbours on a 1M-point sphere and `segment` took 5.2 s
 /// against 4.0; hops everywhere 0.642 / 0.497 / 84 (and lost the snowman's big sphere); hops
-/// above 40 (this) 0.673 / 0.501 / 81, 0.663 / 0.557 / 82, 0.67 / 0.93 / 0.37, at 3.8 s.
+/// above 40 (this) 0.673 / 0.501 / 81, 0.663 / 0.557 / 82, 0.67 / 0.93 / 0.37, with `segment`
+/// at 4.02 s against 4.09 s for k_geom 40 (1M, alternated).
 pub const HOPS_ABOVE: usize = 40;
 
 /// The bounding-box diagonal over which [`FeaturesConfig::feature_radius`] defaults to a sixth.

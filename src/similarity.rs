@@ -5,9 +5,10 @@
 //!  ξ_ij = max(0, 1 + λ · concave_ij · θ_ij)     concave_ij = −1 same convexity, +1 otherwise
 //!  ω_ij = exp(−α (η κ_ij/μ_κ + (1 − η) ξ_ij/μ_ξ))        μ = means over the undirected edges
 //! ```
-//! Oriented normals (input normals, mesh winding) use the mesh formulas; unoriented PCA normals
-//! use the orientation-free test of §5.2 (θ ∈ [0, π/2], convexity compared after flipping n_j to
-//! agree with n_i). A point whose geometry is undefined (NaN) counts as flat and same-convex.
+//! Oriented normals (input normals, mesh winding, `--orient propagate`) use the mesh formulas,
+//! and on point sets a point counts as concave only below −T × the median |H|
+//! ([`CONVEX_TOLERANCE`]); unoriented PCA normals use the orientation-free test of §5.2
+//! (θ ∈ [0, π/2], convexity compared after flipping n_j to agree with n_i). A point whose geometry is undefined (NaN) counts as flat and same-convex.
 
 use crate::geometry::{edge_convexity, Geometry};
 use crate::graph::NeighborGraph;
@@ -71,7 +72,7 @@ pub fn kappa(geometry: &Geometry, i: usize) -> f64 {
 /// from the slab. Counting points flat within the noise as convex makes only concave creases
 /// cut (the minima rule). It needs an inside: input normals, or normals oriented by propagation
 /// ([`crate::geometry::orient`]). Measured on the issue-4 grid's 100k and 400k cells (mean ARI /
-/// mean worst / parts found; unoriented, the default until 2026-12-15: 0.692 / 0.554 / 45): the
+/// mean worst / parts found; unoriented normals, the default: 0.692 / 0.554 / 45): the
 /// scenes' true normals with the paper's sign test 0.711 / 0.549 / 41, with tolerance 1 0.722 /
 /// 0.635 / 49, 2 0.730 / 0.629 / 48; propagated normals with tolerance 1 0.680 / 0.571 / 46, 2
 /// 0.738 / 0.591 / 46.
