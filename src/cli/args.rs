@@ -83,7 +83,8 @@ pub enum GraphArg {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum OrientArg {
     /// Consistently over the graph: a spanning tree along the most parallel normals, each
-    /// connected piece turned to point away from its centre.
+    /// connected piece turned to point away from its centre (an open sheet facing mostly up or
+    /// down, such as terrain, up).
     Propagate,
     /// Not at all: PCA normals keep arbitrary signs, and convexity is compared edge by edge
     /// (ALGORITHM.md §5.2).

@@ -5,7 +5,9 @@
 //!    grow a spanning tree from its first point, most parallel normals first (Prim's order,
 //!    the angle between the two normals in 64 buckets); each normal flipped to agree with the
 //!    one it was reached from
-//!    flip the whole component if its normals point towards its centroid: Σ (p − c)·n < 0
+//!    an open sheet facing mostly up or down (|Σ n| > N/2, |Σ n_z| ≥ |Σ n|/2): turn it up
+//!    (terrain, towards an airborne sensor); otherwise flip the whole component if its normals
+//!    point towards its centroid: Σ (p − c)·n < 0
 //!  the curvature's sign follows its normal (H = 2 δ·n / ρ̄²)
 //! ```
 //! Known limit: where two surfaces touch tangentially (a sphere resting on a plane), the tree
@@ -16,6 +18,10 @@ use crate::math::Vec3;
 
 /// Angle buckets of the tree's priority queue.
 const BUCKETS: usize = 64;
+
+/// A component whose oriented normals sum to more than this share of their count is an open
+/// sheet (a closed surface's nearly cancel; a flat patch's sum to 1).
+const SHEET: f64 = 0.5;
 
 /// Orients `normals` (NaN where undefined, left alone) consistently over `graph`, negating
 /// `curvature` with each flipped normal. Returns the number of points flipped.
@@ -80,8 +86,26 @@ pub fn propagate(
                 low = low.min(b);
             }
         }
-        // Outward: the normals should point away from the component's centroid.
+        // An open sheet (terrain, a facade: the normals' sum is a large share of their count,
+        // where it nearly cancels on a closed surface) facing mostly up or down is turned up,
+        // towards an airborne sensor; anything else outward, away from its centroid.
         let m = component.len() as f64;
+        let mut sum = [0.0f64; 3];
+        for &v in &component {
+            let s = if flip[v as usize] { -1.0 } else { 1.0 };
+            for (a, sa) in sum.iter_mut().enumerate() {
+                *sa += s * normals[v as usize][a] as f64;
+            }
+        }
+        let len = (sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]).sqrt();
+        if len > SHEET * m && sum[2].abs() >= 0.5 * len {
+            if sum[2] < 0.0 {
+                for &v in &component {
+                    flip[v as usize] = !flip[v as usize];
+                }
+            }
+            continue;
+        }
         let mut c = [0.0f64; 3];
         for &v in &component {
             for (a, ca) in c.iter_mut().enumerate() {
@@ -151,6 +175,31 @@ mod tests {
             targets,
             weights: Vec::new(),
         }
+    }
+
+    #[test]
+    fn terrain_faces_up() {
+        // An open valley, normals with random signs: up. Away from its centroid would be down
+        // (a valley's normals lean towards its axis).
+        let (w, h) = (30, 30);
+        let (mut xyz, mut normals) = (Vec::new(), Vec::new());
+        for y in 0..h {
+            for x in 0..w {
+                let (fx, fy) = (x as f32 * 0.1 - 1.45, y as f32 * 0.1);
+                xyz.push([fx, fy, 0.3 * fx * fx]);
+                let (gx, gz) = (-0.6 * fx, 1.0);
+                let l = (gx * gx + gz * gz).sqrt();
+                let s = if (x * 5 + y * 11) % 3 == 0 { -1.0 } else { 1.0 };
+                normals.push([s * gx / l, 0.0, s * gz / l]);
+            }
+        }
+        let mut curvature = vec![0.0f32; w * h];
+        propagate(&xyz, &grid(w, h), &mut normals, &mut curvature);
+        assert!(
+            normals.iter().all(|n| n[2] > 0.0),
+            "{:?}",
+            normals.iter().find(|n| n[2] <= 0.0)
+        );
     }
 
     #[test]
