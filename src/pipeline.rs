@@ -50,9 +50,10 @@ pub struct FeaturesConfig {
     /// / parts found): issue-4 grid 0.695 / 0.564 / 82 against 0.673 / 0.501 / 81; seed-2 scenes
     /// 0.649 / 0.526 / 77 against 0.663 / 0.557 / 82; held-out layouts 3–5 at 100k 0.90 / 0.83 /
     /// 0.65 against 0.67 / 0.93 / 0.37; `hagg generate eight-parts` seeds 1–6 0.94–0.95 against
-    /// 0.67 on seed 1. But on the sphere on the cube the tree crosses the tangential contact and
-    /// turns the sphere inside out, and the cube then falls into its faces (ARI 0.26 against
-    /// 0.955); and it costs 0.36 s at 1M points, sequential (`features` +25%).
+    /// 0.67 on seed 1. But the seed-2 scenes are worse; on the sphere on the cube the tree
+    /// crosses the tangential contact and turns the sphere inside out (and the cube falls into
+    /// its faces, ARI 0.26 against 0.955, as it does with the scene's true normals, 0.276); and it
+    /// costs 0.36 s at 1M points, sequential (`features` +25%).
     pub orient: bool,
 }
 
