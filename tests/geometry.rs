@@ -14,6 +14,17 @@ fn config(k: usize, geom_k: usize) -> FeaturesConfig {
     }
 }
 
+/// The median |H| over the points.
+fn median_abs_curvature(f: &hagg::pipeline::Features) -> f64 {
+    let h: Vec<f64> = f
+        .geometry
+        .curvature
+        .iter()
+        .map(|&c| c.abs() as f64)
+        .collect();
+    super::common::median(&h)
+}
+
 /// Absolute |H|·R and normal errors (degrees) on the unit sphere, sorted order.
 fn sphere_stats(
     geom_k: usize,
@@ -163,16 +174,7 @@ fn noisy_sphere_is_reported_at_both_neighbourhoods() {
     // robust one (§10.4 asks for the noisy case to be reported at k_geom too).
     let s = sample(Shape::Sphere, 100_000, 0.0011, Order::Shuffled, 9);
     let cloud = to_cloud(&s, true);
-    let med = |geom_k| {
-        let f = features(&cloud, &config(20, geom_k), &NoProgress);
-        let h: Vec<f64> = f
-            .geometry
-            .curvature
-            .iter()
-            .map(|&c| c.abs() as f64)
-            .collect();
-        super::common::median(&h)
-    };
+    let med = |geom_k| median_abs_curvature(&features(&cloud, &config(20, geom_k), &NoProgress));
     let (m20, m40) = (med(20), med(40));
     eprintln!("noisy sphere, median |H|·R: k_geom 20 → {m20:.3}, 40 → {m40:.3}");
     assert!(
@@ -268,14 +270,7 @@ fn graph_hop_geometry_measures_the_sphere() {
     // two hops (about 80 points, the nearer weighted more) are nearer 1/R than 40 neighbours.
     let (hop2, _, _) = sphere_by_hops(0.0011, 2);
     let s = sample(Shape::Sphere, 100_000, 0.0011, Order::Shuffled, 11);
-    let f = features(&to_cloud(&s, true), &config(20, 40), &NoProgress);
-    let h: Vec<f64> = f
-        .geometry
-        .curvature
-        .iter()
-        .map(|&c| c.abs() as f64)
-        .collect();
-    let knn40 = super::common::median(&h);
+    let knn40 = median_abs_curvature(&features(&to_cloud(&s, true), &config(20, 40), &NoProgress));
     eprintln!("noisy sphere, median |H|·R: k_geom 40 → {knn40:.3}, 2 hops → {hop2:.3}");
     assert!(
         (hop2 - 1.0).abs() < (knn40 - 1.0).abs(),

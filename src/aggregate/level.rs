@@ -210,17 +210,7 @@ pub fn surface_variation(c: &[f64; 6]) -> f64 {
     }
 }
 
-/// C = X2 − X1 X1ᵀ.
-pub fn covariance(x1: &[f64; 3], x2: &[f64; 6]) -> [f64; 6] {
-    [
-        x2[0] - x1[0] * x1[0],
-        x2[1] - x1[0] * x1[1],
-        x2[2] - x1[0] * x1[2],
-        x2[3] - x1[1] * x1[1],
-        x2[4] - x1[1] * x1[2],
-        x2[5] - x1[2] * x1[2],
-    ]
-}
+pub use crate::geometry::eigen::covariance;
 
 impl Level {
     /// Number of nodes.

@@ -19,6 +19,18 @@ pub fn outer(v: [f64; 3]) -> Sym3 {
     ]
 }
 
+/// The covariance C = X2 − X1 X1ᵀ from a mean X1 and a second moment X2.
+pub fn covariance(x1: &[f64; 3], x2: &Sym3) -> Sym3 {
+    [
+        x2[0] - x1[0] * x1[0],
+        x2[1] - x1[0] * x1[1],
+        x2[2] - x1[0] * x1[2],
+        x2[3] - x1[1] * x1[1],
+        x2[4] - x1[1] * x1[2],
+        x2[5] - x1[2] * x1[2],
+    ]
+}
+
 /// Eigenvalues in ascending order.
 pub fn eigenvalues(m: &Sym3) -> [f64; 3] {
     let [a00, a01, a02, a11, a12, a22] = *m;

@@ -54,28 +54,45 @@ pub fn estimate(xyz: &[Vec3], i: usize, nbrs: &[u32], orient: Option<Vec3>) -> P
         return PointGeometry::UNDEFINED;
     }
     let (s, ss, cov) = scatter(xyz, i, nbrs);
-    let ev = eigenvalues(&cov);
-    let trace = ev[0].max(0.0) + ev[1].max(0.0) + ev[2].max(0.0);
-    if !(trace > 0.0) || ev[1] <= 1e-12 * ev[2] {
-        return PointGeometry::UNDEFINED;
-    }
-    let Some(mut n) = eigenvector(&cov, ev[0]) else {
+    let Some((n, variation)) = plane(&cov, orient) else {
         return PointGeometry::UNDEFINED;
     };
+    // δ = p_i − centroid of the neighbours = −(mean of q over the k neighbours).
+    let kf = k as f64;
+    let delta_n = -(s[0] * n[0] + s[1] * n[1] + s[2] * n[2]) / kf;
+    // Σ (q·n)² = nᵀ (Σ q qᵀ) n.
+    let rho2 = (ss[0] + ss[3] + ss[5] - quadratic(n, &ss)) / kf;
+    geometry_of(n, delta_n, rho2, variation)
+}
+
+/// The plane of a scatter or covariance matrix: its normal (the eigenvector of the smallest
+/// eigenvalue, flipped to agree with `orient`) and its surface variation λ0 / tr; `None` when
+/// it defines no plane (zero or collinear spread).
+fn plane(cov: &Sym3, orient: Option<Vec3>) -> Option<([f64; 3], f64)> {
+    let ev = eigenvalues(cov);
+    let trace = ev[0].max(0.0) + ev[1].max(0.0) + ev[2].max(0.0);
+    if !(trace > 0.0) || ev[1] <= 1e-12 * ev[2] {
+        return None;
+    }
+    let mut n = eigenvector(cov, ev[0])?;
     if let Some(o) = orient {
         if (n[0] * o[0] as f64 + n[1] * o[1] as f64 + n[2] * o[2] as f64) < 0.0 {
             n = [-n[0], -n[1], -n[2]];
         }
     }
-    // δ = p_i − centroid of the neighbours = −(mean of q over the k neighbours).
-    let kf = k as f64;
-    let delta_n = -(s[0] * n[0] + s[1] * n[1] + s[2] * n[2]) / kf;
-    // Σ (q·n)² = nᵀ (Σ q qᵀ) n.
-    let qn2 = n[0] * n[0] * ss[0]
-        + n[1] * n[1] * ss[3]
-        + n[2] * n[2] * ss[5]
-        + 2.0 * (n[0] * n[1] * ss[1] + n[0] * n[2] * ss[2] + n[1] * n[2] * ss[4]);
-    let rho2 = (ss[0] + ss[3] + ss[5] - qn2) / kf;
+    Some((n, ev[0].max(0.0) / trace))
+}
+
+/// nᵀ S n.
+fn quadratic(n: [f64; 3], s: &Sym3) -> f64 {
+    n[0] * n[0] * s[0]
+        + n[1] * n[1] * s[3]
+        + n[2] * n[2] * s[5]
+        + 2.0 * (n[0] * n[1] * s[1] + n[0] * n[2] * s[2] + n[1] * n[2] * s[4])
+}
+
+/// The point's geometry from its plane: H = 2 (δ·n) / ρ̄² (0 where ρ̄² is 0).
+fn geometry_of(n: [f64; 3], delta_n: f64, rho2: f64, variation: f64) -> PointGeometry {
     let curvature = if rho2 > 0.0 {
         2.0 * delta_n / rho2
     } else {
@@ -84,7 +101,7 @@ pub fn estimate(xyz: &[Vec3], i: usize, nbrs: &[u32], orient: Option<Vec3>) -> P
     PointGeometry {
         normal: [n[0] as f32, n[1] as f32, n[2] as f32],
         curvature: curvature as f32,
-        surface_variation: (ev[0].max(0.0) / trace) as f32,
+        surface_variation: variation as f32,
     }
 }
 
@@ -179,17 +196,9 @@ pub fn from_graph_hops(
     let rel = |i: usize| -> [f64; 3] { std::array::from_fn(|a| xyz[i][a] as f64 - o[a]) };
     let own = |i: usize| -> Moments {
         let q = rel(i);
+        let qq = super::eigen::outer(q);
         [
-            1.0,
-            q[0],
-            q[1],
-            q[2],
-            q[0] * q[0],
-            q[0] * q[1],
-            q[0] * q[2],
-            q[1] * q[1],
-            q[1] * q[2],
-            q[2] * q[2],
+            1.0, q[0], q[1], q[2], qq[0], qq[1], qq[2], qq[3], qq[4], qq[5],
         ]
     };
     let add = |acc: &mut Moments, m: &Moments| {
@@ -247,49 +256,17 @@ fn from_moments(m: &[f64; 10], p: [f64; 3], orient: Option<Vec3>) -> PointGeomet
     }
     let c = [m[1] / w, m[2] / w, m[3] / w];
     let e2 = [m[4] / w, m[5] / w, m[6] / w, m[7] / w, m[8] / w, m[9] / w];
-    let cov = [
-        e2[0] - c[0] * c[0],
-        e2[1] - c[0] * c[1],
-        e2[2] - c[0] * c[2],
-        e2[3] - c[1] * c[1],
-        e2[4] - c[1] * c[2],
-        e2[5] - c[2] * c[2],
-    ];
-    let ev = eigenvalues(&cov);
-    let trace = ev[0].max(0.0) + ev[1].max(0.0) + ev[2].max(0.0);
-    if !(trace > 0.0) || ev[1] <= 1e-12 * ev[2] {
-        return PointGeometry::UNDEFINED;
-    }
-    let Some(mut n) = eigenvector(&cov, ev[0]) else {
+    let Some((n, variation)) = plane(&super::eigen::covariance(&c, &e2), orient) else {
         return PointGeometry::UNDEFINED;
     };
-    if let Some(o) = orient {
-        if (n[0] * o[0] as f64 + n[1] * o[1] as f64 + n[2] * o[2] as f64) < 0.0 {
-            n = [-n[0], -n[1], -n[2]];
-        }
-    }
     let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
     // With r = q − p: E r = c − p, E‖r‖² = tr E2 − 2 p·c + ‖p‖², E(r·n)² = nᵀE2n − 2(p·n)(c·n)
     // + (p·n)²; δ = p − c.
     let delta_n = dot(p, n) - dot(c, n);
     let r2 = e2[0] + e2[3] + e2[5] - 2.0 * dot(p, c) + dot(p, p);
-    let ne2n = n[0] * n[0] * e2[0]
-        + n[1] * n[1] * e2[3]
-        + n[2] * n[2] * e2[5]
-        + 2.0 * (n[0] * n[1] * e2[1] + n[0] * n[2] * e2[2] + n[1] * n[2] * e2[4]);
     let (pn, cn) = (dot(p, n), dot(c, n));
-    let rn2 = ne2n - 2.0 * pn * cn + pn * pn;
-    let rho2 = r2 - rn2;
-    let curvature = if rho2 > 0.0 {
-        2.0 * delta_n / rho2
-    } else {
-        0.0
-    };
-    PointGeometry {
-        normal: [n[0] as f32, n[1] as f32, n[2] as f32],
-        curvature: curvature as f32,
-        surface_variation: (ev[0].max(0.0) / trace) as f32,
-    }
+    let rn2 = quadratic(n, &e2) - 2.0 * pn * cn + pn * pn;
+    geometry_of(n, delta_n, r2 - rn2, variation)
 }
 
 #[cfg(test)]
