@@ -6,6 +6,7 @@
 #   scripts/bench.sh            # 1M points
 #   N=4000000 scripts/bench.sh  # another size
 #   GEOM_K=20 scripts/bench.sh  # the geometry neighbourhood the peers use
+#   ORIENT=propagate scripts/bench.sh  # with the default orientation (the peers do not orient)
 #   PEERS=/path/to/venv scripts/bench.sh   # also time Open3D estimate_normals (k=20) on the same files
 #   PCL=/path/to/pcl_seg scripts/bench.sh  # also time PCL NormalEstimationOMP (k=20), built from
 #                                          # shared/peers/pcl (see shared/PEERS.md)
@@ -14,6 +15,7 @@ cd "$(dirname "$0")/.."
 N=${N:-1000000}
 REPEAT=${REPEAT:-3}
 GEOM_K=${GEOM_K:-40}
+ORIENT=${ORIENT:-none}
 OUT=${OUT:-bench-out}
 mkdir -p "$OUT"
 cargo build --release --quiet
@@ -23,14 +25,14 @@ for order in shuffled morton; do
   in="$OUT/bumpy-$N-$order.ply"
   [ -f "$in" ] || $HAGG generate bumpy-sphere -n "$N" --noise 0.001 --seed 1 --order "$order" -o "$in"
   for r in $(seq 1 "$REPEAT"); do
-    $HAGG features "$in" -o "$OUT/out.ply" --geom-k "$GEOM_K" --report "$OUT/report-$order-$r.json" -q
+    $HAGG features "$in" -o "$OUT/out.ply" --geom-k "$GEOM_K" --orient "$ORIENT" --report "$OUT/report-$order-$r.json" -q
   done
   python3 - "$OUT" "$order" "$REPEAT" "$N" <<'PY'
 import json, statistics, sys
 out, order, repeat, n = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 reports = [json.load(open(f"{out}/report-{order}-{r}.json")) for r in range(1, repeat + 1)]
 stages = [t["stage"] for t in reports[0]["timings"]]
-print(f"\n{n} points, {order} order, k=20, geom_k={reports[0]['parameters']['geom_k']}, {reports[0]['threads']} threads, median of {repeat}")
+print(f"\n{n} points, {order} order, k=20, geom_k={reports[0]['parameters']['geom_k']}, orientation {reports[0]['normal_orientation']}, {reports[0]['threads']} threads, median of {repeat}")
 print(f"  {'stage':<22}{'seconds':>10}{'points/s':>14}")
 for s in stages + ["total"]:
     if s == "total":

@@ -41,19 +41,17 @@ pub struct FeaturesConfig {
     /// Which graph to build.
     pub graph: GraphMode,
     /// Orient the normals of a point set without input normals consistently, by propagation
-    /// over the graph ([`geometry::orient::propagate`], `--orient propagate`). `false` (the
-    /// default) leaves the PCA normals unoriented, and similarity then uses the orientation-free
-    /// convexity test (§5.2).
+    /// over the graph ([`geometry::orient::propagate`]; the default, `--orient none` turns it
+    /// off). `false` leaves the PCA normals unoriented: similarity then uses the
+    /// orientation-free convexity test (§5.2) and the rescale drops fC.
     ///
-    /// Not the default by measurement (with the convex tolerance of
-    /// [`crate::similarity::CONVEX_TOLERANCE`], against unoriented normals; mean ARI / mean worst
-    /// / parts found): issue-4 grid 0.695 / 0.564 / 82 against 0.673 / 0.501 / 81; seed-2 scenes
-    /// 0.649 / 0.526 / 77 against 0.663 / 0.557 / 82; held-out layouts 3–5 at 100k 0.90 / 0.83 /
-    /// 0.65 against 0.67 / 0.93 / 0.37; `hagg generate eight-parts` seeds 1–6 0.94–0.95 against
-    /// 0.67 on seed 1. But the seed-2 scenes are worse; on the sphere on the cube the tree
-    /// crosses the tangential contact and turns the sphere inside out (and the cube falls into
-    /// its faces, ARI 0.26 against 0.955, as it does with the scene's true normals, 0.276); and it
-    /// costs 0.36 s at 1M points, sequential (`features` +25%).
+    /// The default by measurement (mean ARI / mean worst / parts found): with the concavity
+    /// factor it reads ([`crate::aggregate::stats::Factor::Concavity`]), issue-4 grid 0.853 /
+    /// 0.737 / 111 against 0.673 / 0.501 / 81 unoriented, seed-2 scenes 0.820 / 0.710 / 119
+    /// against 0.663 / 0.557 / 82. Alone, with only the convex tolerance of
+    /// [`crate::similarity::CONVEX_TOLERANCE`] to use it, it was 0.695 / 0.564 / 82 and 0.649 /
+    /// 0.526 / 77. It costs 1.0 s of `features`' 3.4 s at 1M points on this machine (mostly
+    /// sequential): `--orient none` for speed.
     pub orient: bool,
 }
 
@@ -65,7 +63,7 @@ impl Default for FeaturesConfig {
             geom_k_auto: true,
             feature_radius: None,
             graph: GraphMode::Auto,
-            orient: false,
+            orient: true,
         }
     }
 }
@@ -428,14 +426,6 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
                 progress.finish();
                 laps.lap("geometry hops");
             }
-            let propagated = orient.is_none() && config.orient;
-            if propagated {
-                progress.start("orienting normals", 1);
-                geometry::orient::propagate(&xyz, &graph, &mut normals, &mut curvature);
-                progress.finish();
-                laps.lap("orient");
-            }
-            let degenerate = normals.iter().filter(|v| v[0].is_nan()).count();
             let mut spacing: Vec<f32> = nearest.into_iter().filter(|d| d.is_finite()).collect();
             let median = if spacing.is_empty() {
                 None
@@ -444,6 +434,19 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
                 let (_, v, _) = spacing.select_nth_unstable_by(m, f32::total_cmp);
                 Some(*v as f64)
             };
+            drop(spacing);
+            let propagated = orient.is_none() && config.orient;
+            if propagated {
+                progress.start("orienting normals", 1);
+                // The voxels' size; measured against the 90th percentile (closing the surface
+                // where a falloff makes it sparse): issue-4 grid mean ARI 0.865 against 0.853,
+                // mean worst 0.686 against 0.737, held-out 0.940 / 0.779 against 0.902 / 0.646.
+                let spacing = median.unwrap_or(0.0) as f32;
+                geometry::orient::propagate(&xyz, &graph, &mut normals, &mut curvature, spacing);
+                progress.finish();
+                laps.lap("orient");
+            }
+            let degenerate = normals.iter().filter(|v| v[0].is_nan()).count();
             (
                 graph,
                 Geometry {
@@ -641,6 +644,8 @@ pub struct Segmentation {
     pub masks: Vec<Vec<u32>>,
     /// The detection rule as applied (τ_Γ scaled to the fine graph's degree).
     pub detect: crate::extract::detect::DetectParams,
+    /// The coupling rescale as applied (without fC where the normals are unoriented).
+    pub rescale: crate::aggregate::stats::Rescale,
     /// With `Rest::Planes`: the level the merge started from and what it did.
     pub plane_merge: Option<crate::extract::planes::PlaneMergeReport>,
     /// Seconds per stage of the hierarchy.
@@ -680,6 +685,11 @@ pub fn segment(
         ..config.detect
     };
     let mut pyramid_config = config.pyramid.clone();
+    // fC reads the mean of the normals themselves: without an orientation it is noise.
+    if !features.geometry.oriented {
+        pyramid_config.rescale = pyramid_config.rescale.without_concavity();
+    }
+    let rescale_applied = pyramid_config.rescale.clone();
     pyramid_config.coarsen.keep_salient = match config.seeds {
         SeedRule::Coupling => None,
         SeedRule::Salient => Some(detect_params.salient_seeds()),
@@ -851,6 +861,7 @@ pub fn segment(
         label,
         level_labels,
         detect: detect_params,
+        rescale: rescale_applied,
         plane_merge,
         timings: laps.timings,
     }

@@ -10,6 +10,8 @@ fn config(k: usize, geom_k: usize) -> FeaturesConfig {
         geom_k,
         geom_k_auto: false,
         graph: GraphMode::Knn,
+        // The estimator's own signs (the pipeline orients by default).
+        orient: false,
         ..Default::default()
     }
 }
@@ -104,8 +106,44 @@ fn propagated_normals_point_out_of_closed_surfaces() {
         convex >= 29_900,
         "{convex} of the sphere's 30000 points convex"
     );
-    let f = features(&cloud, &FeaturesConfig::default(), &NoProgress);
+    let unoriented = FeaturesConfig {
+        orient: false,
+        ..Default::default()
+    };
+    let f = features(&cloud, &unoriented, &NoProgress);
     assert_eq!(f.report.normal_orientation, "unoriented");
+    let f = features(&cloud, &FeaturesConfig::default(), &NoProgress);
+    assert_eq!(f.report.normal_orientation, "propagated");
+}
+
+#[test]
+fn propagated_normals_point_out_of_objects_touching_tangentially() {
+    // The sphere rests on the cube: a spanning tree alone crosses the contact with the normals
+    // agreeing and turns the sphere inside out (0.14% of its normals outward, measured). The
+    // anchors from the enclosed volumes orient both: 99.95% of the cube's normals and 93.8% of
+    // the sphere's outward, the rest on the sphere's cap within 0.13 of the contact.
+    let parts = hagg::synthetic::sphere_on_cube();
+    let scene = hagg::synthetic::scene(&parts, 40_000, 0.0, 3);
+    let cloud = to_cloud(&scene.sample, false);
+    let f = features(&cloud, &FeaturesConfig::default(), &NoProgress);
+    assert_eq!(f.report.normal_orientation, "propagated");
+    let mut outward = [0usize; 2];
+    let mut total = [0usize; 2];
+    for (sorted, &i) in f.order.iter().enumerate() {
+        let (n, t) = (f.geometry.normals[sorted], scene.sample.normals[i as usize]);
+        let part = scene.labels[i as usize] as usize;
+        total[part] += 1;
+        outward[part] +=
+            (n[0] as f64 * t[0] + n[1] as f64 * t[1] + n[2] as f64 * t[2] > 0.0) as usize;
+    }
+    for (part, share) in [(0, 0.99), (1, 0.9)] {
+        assert!(
+            outward[part] as f64 >= share * total[part] as f64,
+            "part {part}: {} of {} normals outward",
+            outward[part],
+            total[part]
+        );
+    }
 }
 
 #[test]

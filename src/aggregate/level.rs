@@ -197,6 +197,11 @@ pub struct Planar {
     pub d: Vec<f64>,
     /// S_k = l1 + l2, the spread of the positions in the aggregate's plane.
     pub spread: Vec<f64>,
+    /// N1_k = Σ π n: the mean of the normals themselves, not of their squares, so it has a
+    /// sign only where level 0's normals are oriented (what [`Factor::Concavity`] reads).
+    ///
+    /// [`Factor::Concavity`]: super::stats::Factor::Concavity
+    pub n1: Vec<[f64; 3]>,
 }
 
 /// r(C) = λ_min(C) / tr(C) of a covariance (0 when the trace is 0).

@@ -62,6 +62,31 @@ pub enum Factor {
         /// First level it applies at.
         from_level: usize,
     },
+    /// fC = 1 + exp(−ν_C max(0, −c_kl)), c_kl = (m_k − m_l)·(x_k − x_l)/|x_k − x_l|, m the
+    /// aggregates' mean oriented normals made unit and x their centroids: c < 0 where two
+    /// aggregates meet at a concave joint (each lies on the outer side of the other), c ≥ 0 at
+    /// a convex or flat one, which keeps its coupling (the convexity test of PCL's LCCP, Stein
+    /// et al. 2014, on aggregates). It measures convexity at the aggregates' own scale, where the
+    /// point-level sign of δ·n is noise (§13), so a box stays whole across its convex edges and
+    /// comes off the slab at its concave base. Needs oriented normals: the pipeline drops it
+    /// otherwise ([`Rescale::without_concavity`]).
+    Concavity {
+        /// ν_C.
+        nu_c: f64,
+        /// First level it applies at.
+        from_level: usize,
+    },
+}
+
+/// `v` scaled to unit length (zero stays zero).
+#[inline]
+fn unit(v: [f64; 3]) -> [f64; 3] {
+    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    if n > 0.0 {
+        v.map(|x| x / n)
+    } else {
+        [0.0; 3]
+    }
 }
 
 /// 1 + exp(−c |a − b|): 2 for equal statistics, towards 1 as they differ (the paper's form).
@@ -133,33 +158,53 @@ impl Factor {
                 }
                 _ => 2.0,
             },
+            Factor::Concavity { nu_c, from_level } => match &level.planar {
+                Some(pl) if s >= from_level => {
+                    let (mk, ml) = (unit(pl.n1[k]), unit(pl.n1[l]));
+                    let d = unit(std::array::from_fn(|a| pl.x1[k][a] - pl.x1[l][a]));
+                    let c: f64 = (0..3).map(|a| (mk[a] - ml[a]) * d[a]).sum();
+                    1.0 + (-nu_c * (-c).max(0.0)).exp()
+                }
+                _ => 2.0,
+            },
         }
     }
 }
 
-/// Per node: Σw·T (6), Σw·X1 (3), Σw·X2 (6) and Σw (the area), w = p_ik a_i.
-type Sums = [f64; 16];
+/// Per node: Σw·T (6), Σw·X1 (3), Σw·X2 (6), Σw (the area) and Σw·n (3), w = p_ik a_i.
+type Sums = [f64; 19];
 
-/// Level 0's moments of point `i`: T = n nᵀ (0 where the normal is undefined), X1 = x,
-/// X2 = x xᵀ.
-fn point_moments(fine: &Level, i: usize) -> [f64; 15] {
+/// One node's moments in [`Sums`] order, without the weight: T (6), X1 (3), X2 (6), N1 (3).
+type Moments = [f64; 18];
+
+/// Level 0's moments of point `i`: T = n nᵀ, X1 = x, X2 = x xᵀ and N1 = n (T and N1 0 where
+/// the normal is undefined).
+fn point_moments(fine: &Level, i: usize) -> Moments {
     use crate::geometry::eigen::outer;
     let n = fine.fine_normals[i].map(|v| v as f64);
-    let t = if n[0].is_finite() { outer(n) } else { [0.0; 6] };
+    let (t, n) = if n[0].is_finite() {
+        (outer(n), n)
+    } else {
+        ([0.0; 6], [0.0; 3])
+    };
     let x = fine.centroid[i].map(|v| v as f64);
     let x2 = outer(x);
     std::array::from_fn(|a| match a {
         0..=5 => t[a],
         6..=8 => x[a - 6],
-        _ => x2[a - 9],
+        9..=14 => x2[a - 9],
+        _ => n[a - 15],
     })
 }
 
-fn accumulate(sum: &mut Sums, w: f64, m: &[f64; 15]) {
-    for (s, v) in sum.iter_mut().zip(m) {
+fn accumulate(sum: &mut Sums, w: f64, m: &Moments) {
+    for (s, v) in sum[..15].iter_mut().zip(&m[..15]) {
         *s += w * v;
     }
     sum[15] += w;
+    for (s, v) in sum[16..].iter_mut().zip(&m[15..]) {
+        *s += w * v;
+    }
 }
 
 /// How the aggregates' normal-spread curvature kn = √(D / (l1 + l2)) of §3.5 is cleaned of the
@@ -219,7 +264,7 @@ pub fn planar_from_fine(
     let parts: Vec<Vec<Sums>> = (0..PARTS)
         .into_par_iter()
         .map(|part| {
-            let mut acc = vec![[0.0f64; 16]; coarse];
+            let mut acc = vec![[0.0f64; 19]; coarse];
             for i in part * per..((part + 1) * per).min(n) {
                 let m = point_moments(fine, i);
                 let a = fine.area_at(i);
@@ -239,7 +284,7 @@ pub fn planar_from_fine(
             acc
         })
         .collect();
-    let mut total = vec![[0.0f64; 16]; coarse];
+    let mut total = vec![[0.0f64; 19]; coarse];
     for part in parts {
         for (t, s) in total.iter_mut().zip(part) {
             for (a, b) in t.iter_mut().zip(s) {
@@ -315,14 +360,15 @@ pub fn coarse_planar(
     children: bool,
 ) -> Option<Planar> {
     let pl = fine.planar.as_ref()?;
-    let mut acc = vec![[0.0f64; 16]; coarse];
+    let mut acc = vec![[0.0f64; 19]; coarse];
     // Per coarse node: Σ w·D, Σ w·S and Σ w of its children.
     let mut kids = vec![[0.0f64; 3]; if children { coarse } else { 0 }];
     for i in 0..fine.len() {
-        let m: [f64; 15] = std::array::from_fn(|a| match a {
+        let m: Moments = std::array::from_fn(|a| match a {
             0..=5 => pl.t[i][a],
             6..=8 => pl.x1[i][a - 6],
-            _ => pl.x2[i][a - 9],
+            9..=14 => pl.x2[i][a - 9],
+            _ => pl.n1[i][a - 15],
         });
         let a = fine.area_at(i);
         let (cs, ps) = p.row(i);
@@ -360,8 +406,18 @@ enum Floor {
 /// also takes out the curvature a level-3 aggregate sees, so on a noise-free sphere kn falls
 /// below 1/R; that is why it is an option.
 fn finish_planar(sums: Vec<Sums>, floor: Floor, kids: Option<Vec<[f64; 3]>>) -> Planar {
-    // Per node: T, X1, X2, n̄, r, D, l1 + l2, area.
-    type Node = ([f64; 6], [f64; 3], [f64; 6], [f64; 3], f64, f64, f64, f64);
+    // Per node: T, X1, X2, n̄, r, D, l1 + l2, area, N1.
+    type Node = (
+        [f64; 6],
+        [f64; 3],
+        [f64; 6],
+        [f64; 3],
+        f64,
+        f64,
+        f64,
+        f64,
+        [f64; 3],
+    );
     let per: Vec<Node> = sums
         .into_par_iter()
         .with_min_len(1 << 10)
@@ -371,6 +427,7 @@ fn finish_planar(sums: Vec<Sums>, floor: Floor, kids: Option<Vec<[f64; 3]>>) -> 
             let t: [f64; 6] = std::array::from_fn(|a| s[a] * inv);
             let x1: [f64; 3] = std::array::from_fn(|a| s[6 + a] * inv);
             let x2: [f64; 6] = std::array::from_fn(|a| s[9 + a] * inv);
+            let n1: [f64; 3] = std::array::from_fn(|a| s[16 + a] * inv);
             let ev = crate::geometry::eigen::eigenvalues(&t);
             let normal = crate::geometry::eigen::eigenvector(&t, ev[2]).unwrap_or([0.0; 3]);
             let c = super::level::covariance(&x1, &x2);
@@ -383,7 +440,7 @@ fn finish_planar(sums: Vec<Sums>, floor: Floor, kids: Option<Vec<[f64; 3]>>) -> 
             };
             let l = crate::geometry::eigen::eigenvalues(&c);
             let spread = l[1].max(0.0) + l[2].max(0.0);
-            (t, x1, x2, normal, r, d, spread, area)
+            (t, x1, x2, normal, r, d, spread, area, n1)
         })
         .collect();
     let d_floor = match floor {
@@ -402,7 +459,8 @@ fn finish_planar(sums: Vec<Sums>, floor: Floor, kids: Option<Vec<[f64; 3]>>) -> 
         ..Default::default()
     };
     let (mut kn_sum, mut area_sum) = (0.0, 0.0);
-    for (k, (t, x1, x2, normal, r, d, spread, area)) in per.into_iter().enumerate() {
+    for (k, (t, x1, x2, normal, r, d, spread, area, n1)) in per.into_iter().enumerate() {
+        out.n1.push(n1);
         let kn = match kids.as_ref().map(|kids| kids[k]) {
             Some([dw, sw, w]) if w > 0.0 => {
                 let growth = (spread - sw / w).max(CHILDREN_MIN_GROWTH * spread);
@@ -447,12 +505,15 @@ pub struct ShapeFactors {
     pub rho_k: f64,
     /// ν_r of fr.
     pub nu_r: f64,
+    /// ν_C of fC, from `from_level` too, where the normals are oriented (0: off).
+    pub nu_c: f64,
 }
 
 impl Default for ShapeFactors {
     /// fG on levels 1–2, fQ from level 2 on, fK (ρ_K = 1) and fr (ν_r = 10) from level 3 (§13's
     /// "Knr3" keeps fQ on level 2 only; keeping it on lets the snowman's big sphere become one
-    /// aggregate, see ARCHITECTURE.md and the README's sweep).
+    /// aggregate, see ARCHITECTURE.md and the README's sweep), and with oriented normals fC
+    /// (ν_C = [`CONCAVITY`]) from level 3.
     fn default() -> Self {
         ShapeFactors {
             curvature_until: 2,
@@ -460,9 +521,19 @@ impl Default for ShapeFactors {
             from_level: 3,
             rho_k: 1.0,
             nu_r: 10.0,
+            nu_c: CONCAVITY,
         }
     }
 }
+
+/// The default ν_C of [`Factor::Concavity`] (`--concavity`).
+///
+/// Measured on the issue-4 grid (24 cells, 25k–1M points, noise 0.05–0.3%, falloff 1 and 10;
+/// mean ARI / mean worst / parts found) with `--orient propagate`: without fC 0.695 / 0.564 /
+/// 82, with ν_C 5 from level 3 0.855 / 0.727 / 113, ν_C 8 0.849 / 0.728 / 114; with the
+/// anchored orientation of today ([`crate::geometry::orient`]) ν_C 5 gives 0.853 / 0.737 / 111
+/// (README).
+pub const CONCAVITY: f64 = 5.0;
 
 /// How couplings are rescaled at each coarse level.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -526,10 +597,10 @@ impl Rescale {
     }
 
     /// §3.5's aggregate statistics: fG until `shape.curvature_until`, fQ (from level 2) until
-    /// `shape.variance_until`, then fK·fr from `shape.from_level`; φ = fG·fQ·fK·fr / 16, each
-    /// neutral (2) outside its levels.
+    /// `shape.variance_until`, then fK·fr from `shape.from_level`, and fC from there when
+    /// `shape.nu_c` > 0; φ = fG·fQ·fK·fr·fC / 32, each neutral (2) outside its levels.
     pub fn aggregate_shape_factors(rho: f64, varsigma: f64, shape: &ShapeFactors) -> Vec<Factor> {
-        vec![
+        let mut factors = vec![
             Factor::CurvatureMean {
                 rho,
                 from_level: 1,
@@ -548,7 +619,41 @@ impl Rescale {
                 nu_r: shape.nu_r,
                 from_level: shape.from_level,
             },
-        ]
+        ];
+        if shape.nu_c > 0.0 {
+            factors.push(Factor::Concavity {
+                nu_c: shape.nu_c,
+                from_level: shape.from_level,
+            });
+        }
+        factors
+    }
+
+    /// The same rescale without [`Factor::Concavity`], for normals without an orientation: their
+    /// mean is meaningless. Dropping a factor divides by one 2 less, so the other factors' φ
+    /// keeps its bits (fC's neutral value is 2, and 2 / 2 is exact).
+    pub fn without_concavity(&self) -> Rescale {
+        let keep = |f: &Vec<Factor>| -> Vec<Factor> {
+            f.iter()
+                .filter(|f| !matches!(f, Factor::Concavity { .. }))
+                .copied()
+                .collect()
+        };
+        match self {
+            Rescale::None => Rescale::None,
+            Rescale::Paper(f) => Rescale::Paper(keep(f)),
+            Rescale::Normalized(f) => Rescale::Normalized(keep(f)),
+        }
+    }
+
+    /// Whether [`Factor::Concavity`] is among the factors.
+    pub fn has_concavity(&self) -> bool {
+        match self {
+            Rescale::None => false,
+            Rescale::Paper(f) | Rescale::Normalized(f) => {
+                f.iter().any(|f| matches!(f, Factor::Concavity { .. }))
+            }
+        }
     }
 
     /// The first level at which a factor reads the §3.4 moments (the pyramid carries them from
@@ -562,6 +667,7 @@ impl Rescale {
                     Factor::NormalAngle { from_level, .. }
                     | Factor::PlaneFit { from_level, .. }
                     | Factor::ShapeCurvature { from_level, .. }
+                    | Factor::Concavity { from_level, .. }
                     | Factor::SurfaceVariation { from_level, .. } => Some(from_level.max(1)),
                     _ => None,
                 })
@@ -686,6 +792,7 @@ mod tests {
             ..Default::default()
         };
         pl.normal = vec![na, nb];
+        pl.n1 = vec![na, nb];
         pl.variation = (0..2)
             .map(|k| {
                 super::super::level::surface_variation(&super::super::level::covariance(
@@ -749,6 +856,49 @@ mod tests {
         // Below their level they count as neutral.
         assert_eq!(fn_.value(&crease, 1, 0, 1), 2.0);
         assert_eq!(fr.value(&crease, 1, 0, 1), 2.0);
+    }
+
+    #[test]
+    fn the_concavity_factor_cuts_concave_joints_only() {
+        let fc = Factor::Concavity {
+            nu_c: 5.0,
+            from_level: 3,
+        };
+        // A slab and the wall of a box standing on it, facing it: concave (an inside corner).
+        let concave = patches(
+            [0.5, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, 0.5],
+            [1.0, 0.0, 0.0],
+        );
+        let c = fc.value(&concave, 3, 0, 1);
+        let expected = 1.0 + (-5.0 * 2f64.sqrt()).exp();
+        assert!((c - expected).abs() < 1e-12, "{c}");
+        assert_eq!(fc.value(&concave, 3, 1, 0), c);
+        // A box's top and its side wall: convex, neutral; so are two coplanar pieces.
+        let convex = patches(
+            [0.5, 0.0, 1.0],
+            [0.0, 0.0, 1.0],
+            [1.0, 0.0, 0.5],
+            [1.0, 0.0, 0.0],
+        );
+        assert_eq!(fc.value(&convex, 3, 0, 1), 2.0);
+        let flat = patches(
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+        );
+        assert_eq!(fc.value(&flat, 3, 0, 1), 2.0);
+        assert_eq!(fc.value(&concave, 2, 0, 1), 2.0);
+        // On by default, and dropped (with its factor of 2) for unoriented normals.
+        let d = Rescale::default_factors(1.0, 1.0);
+        assert!(d.has_concavity());
+        let u = d.without_concavity();
+        assert!(!u.has_concavity());
+        let phi_d = d.factor(&flat, 3).unwrap();
+        let phi_u = u.factor(&flat, 3).unwrap();
+        assert_eq!(phi_d(0, 1).to_bits(), phi_u(0, 1).to_bits());
     }
 
     #[test]

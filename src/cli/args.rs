@@ -34,7 +34,7 @@ pub enum Command {
     /// already called nx, ny, nz or curvature is kept as <name>_input). Added, as float32:
     /// nx ny nz, the unit normal (covariance of the --geom-k neighbourhood; for meshes the
     /// area-weighted face normals), oriented by the input's normals when it has them, by
-    /// propagation over the graph with --orient propagate, unoriented otherwise; curvature, signed: for point sets the mean curvature H in 1/length (1/R on a
+    /// propagation over the graph otherwise (--orient none: unoriented); curvature, signed: for point sets the mean curvature H in 1/length (1/R on a
     /// sphere of radius R), for meshes the paper's ±|δ| in length units; positive where the
     /// surface is convex along the written normal. Points whose coordinates are not finite, or
     /// whose neighbourhood defines no plane, get NaN.
@@ -82,9 +82,10 @@ pub enum GraphArg {
 /// How normals without an input orientation are oriented.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum OrientArg {
-    /// Consistently over the graph: a spanning tree along the most parallel normals, each
-    /// connected piece turned to point away from its centre (an open sheet facing mostly up or
-    /// down, such as terrain, up).
+    /// Consistently: each closed object outward from its own enclosed volume (found by flooding
+    /// a voxel grid from outside), the rest along a spanning tree of the most parallel normals,
+    /// each piece with no enclosed volume turned to point away from its centre (an open sheet
+    /// facing mostly up or down, such as terrain, up).
     Propagate,
     /// Not at all: PCA normals keep arbitrary signs, and convexity is compared edge by edge
     /// (ALGORITHM.md §5.2).
@@ -123,12 +124,12 @@ pub struct FeaturesArgs {
     #[arg(long, value_enum, default_value_t = GraphArg::Auto)]
     pub graph: GraphArg,
     /// How the normals of a point set without input normals are oriented (input normals and a
-    /// mesh's winding orient them otherwise). Oriented normals are written as such, and let the
-    /// similarity tell convex from concave points (--convex-tolerance); `propagate` is better on
-    /// most measured scenes but turns an object resting tangentially on another inside out
-    /// (README).
-    #[arg(long, value_enum, default_value_t = OrientArg::None)]
-    pub orient: OrientArg,
+    /// mesh's winding orient them otherwise). Oriented normals are written as such, and let
+    /// `segment` tell convex from concave points (--convex-tolerance) and aggregates meeting at
+    /// concave joints (--concavity). Default `propagate`, but `none` for `segment --planar`
+    /// (measured better on planar scenes, README).
+    #[arg(long, value_enum, value_name = "HOW")]
+    pub orient: Option<OrientArg>,
     /// Write PLY as ascii instead of binary little-endian.
     #[arg(long)]
     pub ascii: bool,
@@ -365,6 +366,15 @@ pub struct HierarchyArgs {
     /// difference (0 turns fr off). Default 10.
     #[arg(long, value_name = "NU", allow_negative_numbers = true)]
     pub nu_r: Option<f64>,
+    /// With --multiscale aggregate and oriented normals (input normals, a mesh's winding, or
+    /// --orient propagate, the default): how strongly two aggregates that meet at a concave
+    /// joint, each on the outer side of the other (a box's base on a slab, a leg under a
+    /// table), are pulled apart (fC, from --shape-from on); convex and flat joints keep their
+    /// coupling, so a box stays whole across its edges. 0 turns it off; it is off anyway for
+    /// unoriented normals (--orient none). Default 5, but 0 with --planar (whose parts are the
+    /// faces it would keep together).
+    #[arg(long, value_name = "NU", allow_negative_numbers = true)]
+    pub concavity: Option<f64>,
     /// With --multiscale aggregate: take the normals' noise out of the aggregates'
     /// normal-spread curvature. Noisy normals give any flat patch a spread, so without it a
     /// plane's pieces differ by their sizes and fK cuts them apart. A number Q in [0, 1]

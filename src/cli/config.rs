@@ -85,7 +85,7 @@ pub fn features(args: &FeaturesArgs) -> Result<FeaturesConfig> {
         },
         geom_k_auto: args.geom_k == GeomK::Auto,
         feature_radius: args.feature_radius,
-        orient: args.orient == OrientArg::Propagate,
+        orient: args.orient.unwrap_or(OrientArg::Propagate) == OrientArg::Propagate,
         graph: match args.graph {
             GraphArg::Auto => GraphMode::Auto,
             GraphArg::Knn => GraphMode::Knn,
@@ -175,8 +175,13 @@ fn only_with(set: &[(&'static str, bool)], reason: &str) -> Result<()> {
 pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
     use crate::aggregate::stats::{KnNoise, Rescale, ShapeFactors};
     use crate::extract::{detect, refine};
-    let features = features(&args.base)?;
+    let mut features = features(&args.base)?;
     let h = &args.hierarchy;
+    // Planes are won without orientation: on the blocks sweep propagation lowered the mean ARI
+    // from 0.930 to 0.912, and fC, which keeps a box's faces together, to 0.876 (README).
+    if args.base.orient.is_none() && h.planar {
+        features.orient = false;
+    }
     let finite_nonneg = |v: f64| v.is_finite() && v >= 0.0;
     check("--alpha", finite_nonneg(h.alpha), || {
         format!(
@@ -254,12 +259,16 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
                 from_level: h.shape_from.unwrap_or(d.from_level),
                 rho_k: h.rho_k.unwrap_or(d.rho_k),
                 nu_r: h.nu_r.unwrap_or(d.nu_r),
+                nu_c: h.concavity.unwrap_or(if h.planar { 0.0 } else { d.nu_c }),
             };
             check("--rho-k", finite_nonneg(shape.rho_k), || {
                 format!("{} must be ≥ 0", shape.rho_k)
             })?;
             check("--nu-r", finite_nonneg(shape.nu_r), || {
                 format!("{} must be ≥ 0", shape.nu_r)
+            })?;
+            check("--concavity", finite_nonneg(shape.nu_c), || {
+                format!("{} must be ≥ 0", shape.nu_c)
             })?;
             check("--shape-from", shape.from_level >= 1, || {
                 "must be ≥ 1: level 0 is the points themselves".into()
@@ -275,6 +284,7 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
                 ("--shape-from", h.shape_from.is_some()),
                 ("--rho-k", h.rho_k.is_some()),
                 ("--nu-r", h.nu_r.is_some()),
+                ("--concavity", h.concavity.is_some()),
                 ("--kn-floor", h.kn_floor.is_some()),
             ],
             "applies to --multiscale aggregate only",

@@ -338,6 +338,7 @@ struct SegmentJson<'a> {
     features: &'a pipeline::FeaturesReport,
     levels: &'a [crate::aggregate::LevelReport],
     detection_applied: &'a crate::extract::detect::DetectParams,
+    rescale_applied: &'a crate::aggregate::stats::Rescale,
     salient_features: &'a [pipeline::FeatureReport],
     segments: usize,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -394,6 +395,7 @@ fn segment(a: &SegmentArgs, quiet: bool) -> Result<()> {
             features: &seg.features.report,
             levels: &seg.levels,
             detection_applied: &seg.detect,
+            rescale_applied: &seg.rescale,
             salient_features: &seg.detected,
             segments,
             plane_merge: seg.plane_merge,

@@ -1,17 +1,26 @@
 //! Consistent normal orientation for point sets that come without normals (Hoppe et al. 1992).
 //!
 //! ```text
-//!  per connected component of the graph:
-//!    grow a spanning tree from its first point, most parallel normals first (Prim's order,
-//!    the angle between the two normals in 64 buckets); each normal flipped to agree with the
-//!    one it was reached from
-//!    an open sheet facing mostly up or down (|Σ n| > N/2, |Σ n_z| ≥ |Σ n|/2): turn it up
-//!    (terrain, towards an airborne sensor); otherwise flip the whole component if its normals
-//!    point towards its centroid: Σ (p − c)·n < 0
+//!  anchors: voxelise the points (side 2.5 spacings, at most 256 a side), flood the empty voxels
+//!    from outside the bounding box; a point whose normal leads to an outside voxel one way and
+//!    to an enclosed one the other way votes for that sign; a point whose graph neighbourhood
+//!    (itself included) votes 60% one way is an anchor with that orientation
+//!  the points reached from the anchors, and regions without anchors smaller than 256 points
+//!    and 0.5% of all: a spanning forest grown from all anchors at once, most parallel normals
+//!    first (Prim's order, the angle between the two normals in 64 buckets); each normal flipped
+//!    to agree with the one it was reached from
+//!  every other connected region (no enclosed volume: open sheets, scans of one side, parts too
+//!    thin or too sparse for one): the same tree from its first point; then an open sheet
+//!    facing mostly up or down (|Σ n| > N/2, |Σ n_z| ≥ |Σ n|/2) is turned up (terrain, towards
+//!    an airborne sensor), and anything else flipped whole if its normals point towards its
+//!    centroid: Σ (p − c)·n < 0
 //!  the curvature's sign follows its normal (H = 2 δ·n / ρ̄²)
 //! ```
-//! Known limit: where two surfaces touch tangentially (a sphere resting on a plane), the tree
-//! crosses the contact with the normals agreeing, so the one reached second is turned inside out.
+//! Why anchors: where two surfaces touch tangentially (a sphere resting on a plane), a tree
+//! crosses the contact with the normals agreeing, and the surface reached second comes out
+//! inside out; every closed object's own enclosed volume orients it whatever it touches. Known
+//! limit: objects too thin for an enclosed voxel (a leg a few spacings wide), or whose sampling
+//! leaves gaps wider than a voxel, get no anchors and rely on the tree.
 
 use crate::graph::NeighborGraph;
 use crate::math::Vec3;
@@ -23,33 +32,318 @@ const BUCKETS: usize = 64;
 /// sheet (a closed surface's nearly cancel; a flat patch's sum to 1).
 const SHEET: f64 = 0.5;
 
-/// Orients `normals` (NaN where undefined, left alone) consistently over `graph`, negating
-/// `curvature` with each flipped normal. Returns the number of points flipped.
+/// The voxel side of [`exterior_votes`] in point spacings: wide enough that the sampled
+/// surface closes the voxels it crosses (gaps between samples stay inside a voxel).
+const VOXEL_SPACINGS: f32 = 2.5;
+
+/// At most this many voxels along the grid's longest side (2 bits a voxel: 4 MB at most).
+const GRID_MAX: usize = 256;
+
+/// The share of a neighbourhood's votes (the point's own included) that makes an anchor.
+const ANCHOR_MAJORITY: f32 = 0.6;
+
+/// A connected region of points without anchors this large (or [`FREE_SHARE`]) is oriented on
+/// its own rather than from the anchors beside it.
+const FREE_REGION: usize = 256;
+
+/// ... or at least 1 / this of the points.
+const FREE_SHARE: usize = 200;
+
+/// Anchors count only in connected regions of agreeing anchors at least this large: a few
+/// stray anchors on a flat face would otherwise claim the whole face before the tree reaches it
+/// from a well-anchored neighbour (the table top of the 8-part scene: 5 anchors, 2 wrong).
+const ANCHOR_REGION: usize = 64;
+
+/// Per point: +1 where its normal points out of an enclosed volume (stepping along n reaches an
+/// empty voxel connected to the outside of the bounding box, stepping against it an empty voxel
+/// that is not), −1 where it points in, 0 where neither holds (an open sheet, a part too thin for
+/// an enclosed voxel, an undefined normal). `spacing`: the median distance to the nearest
+/// neighbour.
 ///
 /// # Complexity
-/// O(E) (a bucket queue instead of a heap; each edge is pushed at most once from each end),
-/// sequential, deterministic: the same result for any thread count.
+/// O(N + V) for V voxels (at most 256³, 2 bits each); the flood fill goes row by row (a stack of
+/// row spans), sequential; the votes in parallel. Deterministic.
+pub fn exterior_votes(xyz: &[Vec3], normals: &[Vec3], spacing: f32) -> Vec<i8> {
+    use rayon::prelude::*;
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for p in xyz.iter().filter(|p| p.iter().all(|c| c.is_finite())) {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    let extent = (0..3).map(|a| hi[a] - lo[a]).fold(0.0f32, f32::max);
+    if !(extent > 0.0) || !(spacing > 0.0) {
+        return vec![0; xyz.len()];
+    }
+    let v = (VOXEL_SPACINGS * spacing).max(extent / (GRID_MAX - 5) as f32);
+    // Two layers on every side, the outer one never occupied (the dilation below reaches one
+    // voxel out), so the outside is connected around everything.
+    let origin: [f32; 3] = std::array::from_fn(|a| lo[a] - 2.0 * v);
+    let dims: [usize; 3] = std::array::from_fn(|a| ((hi[a] - lo[a]) / v) as usize + 5);
+    let cells = dims[0] * dims[1] * dims[2];
+    let index = |c: [usize; 3]| (c[2] * dims[1] + c[1]) * dims[0] + c[0];
+    let cell_of = |p: [f32; 3]| -> Option<[usize; 3]> {
+        let mut c = [0usize; 3];
+        for a in 0..3 {
+            let t = ((p[a] - origin[a]) / v).floor();
+            if !(t >= 0.0 && (t as usize) < dims[a]) {
+                return None;
+            }
+            c[a] = t as usize;
+        }
+        Some(c)
+    };
+    let words = cells.div_ceil(64);
+    // The voxels holding points, dilated by one voxel (their 26 neighbours): random sampling
+    // leaves single empty voxels in a surface (a fifth of them at 2.5 spacings), and one is
+    // enough for the flood to leak inside.
+    let mut occupied = vec![0u64; words];
+    for p in xyz {
+        if let Some(c) = cell_of(*p) {
+            for dz in 0..3 {
+                for dy in 0..3 {
+                    for dx in 0..3 {
+                        let d = [dx, dy, dz];
+                        let q: [usize; 3] =
+                            std::array::from_fn(|a| (c[a] + d[a]).saturating_sub(1));
+                        if (0..3).all(|a| q[a] < dims[a]) {
+                            let i = index(q);
+                            occupied[i / 64] |= 1 << (i % 64);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let get = |bits: &[u64], i: usize| bits[i / 64] >> (i % 64) & 1 == 1;
+    // Flood the empty voxels from the corner (the padding layer reaches every side), a row span
+    // at a time.
+    let mut outside = vec![0u64; words];
+    let mut stack: Vec<(usize, usize, usize)> = vec![(0, 0, 0)];
+    while let Some((x0, y, z)) = stack.pop() {
+        let row = (z * dims[1] + y) * dims[0];
+        let free = |x: usize, outside: &[u64]| !get(&occupied, row + x) && !get(outside, row + x);
+        if !free(x0, &outside) {
+            continue;
+        }
+        let (mut a, mut b) = (x0, x0);
+        while a > 0 && free(a - 1, &outside) {
+            a -= 1;
+        }
+        while b + 1 < dims[0] && free(b + 1, &outside) {
+            b += 1;
+        }
+        for x in a..=b {
+            outside[(row + x) / 64] |= 1 << ((row + x) % 64);
+        }
+        let next = |ny: usize, nz: usize, stack: &mut Vec<(usize, usize, usize)>| {
+            let r = (nz * dims[1] + ny) * dims[0];
+            let mut run = false;
+            for x in a..=b {
+                let f = !get(&occupied, r + x) && !get(&outside, r + x);
+                if f && !run {
+                    stack.push((x, ny, nz));
+                }
+                run = f;
+            }
+        };
+        if y > 0 {
+            next(y - 1, z, &mut stack);
+        }
+        if y + 1 < dims[1] {
+            next(y + 1, z, &mut stack);
+        }
+        if z > 0 {
+            next(y, z - 1, &mut stack);
+        }
+        if z + 1 < dims[2] {
+            next(y, z + 1, &mut stack);
+        }
+    }
+    // Along ±n, the first empty voxel within 4 voxels (the dilated surface is about 3 thick):
+    // Some(true) outside, Some(false) enclosed, None if every step stays in occupied voxels (or
+    // leaves the grid: outside).
+    let side = |p: Vec3, n: Vec3| -> Option<bool> {
+        for t in [1.0f32, 1.5, 2.0, 2.5, 3.0, 4.0] {
+            let q = [
+                p[0] + t * v * n[0],
+                p[1] + t * v * n[1],
+                p[2] + t * v * n[2],
+            ];
+            match cell_of(q) {
+                None => return Some(true),
+                Some(c) => {
+                    let i = index(c);
+                    if !get(&occupied, i) {
+                        return Some(get(&outside, i));
+                    }
+                }
+            }
+        }
+        None
+    };
+    xyz.par_iter()
+        .zip(normals)
+        .with_min_len(1 << 12)
+        .map(|(&p, &n)| {
+            if !n.iter().all(|c| c.is_finite()) || !p.iter().all(|c| c.is_finite()) {
+                return 0;
+            }
+            let back = [-n[0], -n[1], -n[2]];
+            match (side(p, n), side(p, back)) {
+                (Some(true), Some(false)) => 1,
+                (Some(false), Some(true)) => -1,
+                _ => 0,
+            }
+        })
+        .collect()
+}
+
+/// Anchors from [`exterior_votes`]: +1 / −1 where at least [`ANCHOR_MAJORITY`] of the point's
+/// graph neighbourhood (itself included) votes for that sign of its normal (a neighbour's vote
+/// counted for the point's own normal by the sign of their dot product) and the point lies in
+/// a region of at least [`ANCHOR_REGION`] agreeing anchors, 0 elsewhere.
+fn anchors(graph: &NeighborGraph, normals: &[Vec3], votes: &[i8]) -> Vec<i8> {
+    use rayon::prelude::*;
+    let dot = |a: Vec3, b: Vec3| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let mut anchor: Vec<i8> = (0..votes.len())
+        .into_par_iter()
+        .with_min_len(1 << 12)
+        .map(|i| {
+            let ni = normals[i];
+            if !ni[0].is_finite() {
+                return 0;
+            }
+            let mut sum = votes[i] as f32;
+            let mut count = 1.0f32;
+            for &j in graph.neighbors(i) {
+                let j = j as usize;
+                let d = dot(ni, normals[j]);
+                if d.is_finite() {
+                    sum += votes[j] as f32 * d.signum();
+                    count += 1.0;
+                }
+            }
+            if sum >= ANCHOR_MAJORITY * count {
+                1
+            } else if sum <= -ANCHOR_MAJORITY * count {
+                -1
+            } else {
+                0
+            }
+        })
+        .collect();
+    // Regions: anchors joined by edges along which their orientations agree.
+    let mut region = vec![u32::MAX; anchor.len()];
+    let mut stack = Vec::new();
+    let mut members = Vec::new();
+    for s in 0..anchor.len() {
+        if anchor[s] == 0 || region[s] != u32::MAX {
+            continue;
+        }
+        members.clear();
+        region[s] = s as u32;
+        stack.push(s);
+        while let Some(i) = stack.pop() {
+            members.push(i);
+            let oi = anchor[i] as f32;
+            for &j in graph.neighbors(i) {
+                let j = j as usize;
+                if anchor[j] == 0 || region[j] != u32::MAX {
+                    continue;
+                }
+                if oi * anchor[j] as f32 * dot(normals[i], normals[j]) > 0.0 {
+                    region[j] = s as u32;
+                    stack.push(j);
+                }
+            }
+        }
+        if members.len() < ANCHOR_REGION {
+            for &i in &members {
+                anchor[i] = 0;
+            }
+        }
+    }
+    anchor
+}
+
+/// Orients `normals` (NaN where undefined, left alone) consistently over `graph`, negating
+/// `curvature` with each flipped normal; `spacing` is the median nearest-neighbour distance (0:
+/// no anchors, every component by its tree and vote). Returns the number of points flipped and
+/// the number of anchors.
+///
+/// # Complexity
+/// O(E + V) (a bucket queue instead of a heap; each edge is pushed at most once from each end;
+/// V voxels for the anchors), the trees sequential, deterministic: the same result for any
+/// thread count.
 pub fn propagate(
     xyz: &[Vec3],
     graph: &NeighborGraph,
     normals: &mut [Vec3],
     curvature: &mut [f32],
-) -> usize {
+    spacing: f32,
+) -> (usize, usize) {
     let n = xyz.len();
+    let anchor = if spacing > 0.0 {
+        anchors(graph, normals, &exterior_votes(xyz, normals, spacing))
+    } else {
+        vec![0; n]
+    };
+    let anchored = anchor.iter().filter(|&&a| a != 0).count();
     let defined = |i: usize| !normals[i][0].is_nan();
     let dot = |a: Vec3, b: Vec3| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    let mut visited = vec![false; n];
+    // The points that are no anchor, in connected regions: a small region beside anchors (a
+    // crease band, a spot of unsure votes) takes its orientation from them; a large one, or
+    // one beside none, is oriented on its own like a component without anchors (a box whose
+    // enclosed volume leaked through a sparsely sampled face, touching an anchored sphere,
+    // would otherwise be reached through the contact and come out inside out).
+    let free = {
+        let mut free = vec![false; n];
+        let mut seen = vec![false; n];
+        let mut stack = Vec::new();
+        let mut members = Vec::new();
+        let large = FREE_REGION.max(n / FREE_SHARE);
+        for s in 0..n {
+            if seen[s] || anchor[s] != 0 || !defined(s) {
+                continue;
+            }
+            members.clear();
+            let mut touches = false;
+            seen[s] = true;
+            stack.push(s);
+            while let Some(i) = stack.pop() {
+                members.push(i);
+                for &j in graph.neighbors(i) {
+                    let j = j as usize;
+                    if anchor[j] != 0 {
+                        touches = true;
+                    } else if !seen[j] && defined(j) {
+                        seen[j] = true;
+                        stack.push(j);
+                    }
+                }
+            }
+            if !touches || members.len() >= large {
+                for &i in &members {
+                    free[i] = true;
+                }
+            }
+        }
+        free
+    };
+    let mut visited = free.clone();
     let mut flip = vec![false; n];
     // Each bucket: (point, the point it was reached from), FIFO through `heads`.
     let mut buckets: Vec<Vec<(u32, u32)>> = vec![Vec::new(); BUCKETS];
     let mut heads = vec![0usize; BUCKETS];
     let mut component: Vec<u32> = Vec::new();
-    for start in 0..n {
-        if visited[start] || !defined(start) {
-            continue;
-        }
-        component.clear();
-        buckets[0].push((start as u32, u32::MAX));
+    // Grows the forest from what `buckets` holds, appending each point reached to `component`.
+    let mut grow = |buckets: &mut Vec<Vec<(u32, u32)>>,
+                    visited: &mut Vec<bool>,
+                    flip: &mut Vec<bool>,
+                    component: &mut Vec<u32>| {
         let mut low = 0usize;
         loop {
             while low < BUCKETS && heads[low] == buckets[low].len() {
@@ -73,6 +367,8 @@ pub fn propagate(
                 let p = from as usize;
                 let s = if flip[p] { -1.0 } else { 1.0 };
                 flip[v] = s * dot(nv, normals[p]) < 0.0;
+            } else {
+                flip[v] = anchor[v] < 0;
             }
             for &u in graph.neighbors(v) {
                 let u = u as usize;
@@ -86,6 +382,29 @@ pub fn propagate(
                 low = low.min(b);
             }
         }
+    };
+    // Every anchor is a root, in index order, all before any point they reach (bucket 0 is
+    // FIFO): their own orientation is their vote's.
+    for (i, &a) in anchor.iter().enumerate() {
+        if a != 0 {
+            buckets[0].push((i as u32, u32::MAX));
+        }
+    }
+    grow(&mut buckets, &mut visited, &mut flip, &mut component);
+    // The free regions, each on its own (the anchored points around them are visited).
+    for (v, &f) in visited.iter_mut().zip(&free) {
+        if f {
+            *v = false;
+        }
+    }
+    drop(free);
+    for start in 0..n {
+        if visited[start] || !defined(start) {
+            continue;
+        }
+        component.clear();
+        buckets[0].push((start as u32, u32::MAX));
+        grow(&mut buckets, &mut visited, &mut flip, &mut component);
         // An open sheet (terrain, a facade: the normals' sum is a large share of their count,
         // where it nearly cancels on a closed surface) facing mostly up or down is turned up,
         // towards an airborne sensor; anything else outward, away from its centroid.
@@ -140,7 +459,7 @@ pub fn propagate(
             flipped += 1;
         }
     }
-    flipped
+    (flipped, anchored)
 }
 
 #[cfg(test)]
@@ -177,6 +496,50 @@ mod tests {
         }
     }
 
+    /// `n` points on the unit sphere (a Fibonacci spiral) with outward normals.
+    fn fibonacci_sphere(n: usize) -> (Vec<Vec3>, Vec<Vec3>) {
+        let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+        let xyz: Vec<Vec3> = (0..n)
+            .map(|i| {
+                let z = 1.0 - 2.0 * (i as f32 + 0.5) / n as f32;
+                let r = (1.0 - z * z).sqrt();
+                let t = golden * i as f32;
+                [r * t.cos(), r * t.sin(), z]
+            })
+            .collect();
+        (xyz.clone(), xyz)
+    }
+
+    #[test]
+    fn enclosed_volumes_vote_for_outward_normals_and_open_sheets_abstain() {
+        let n = 20_000;
+        let (xyz, outward) = fibonacci_sphere(n);
+        // Random signs: each vote is for the sign of the normal as given.
+        let normals: Vec<Vec3> = outward
+            .iter()
+            .enumerate()
+            .map(|(i, v)| if i % 3 == 0 { v.map(|c| -c) } else { *v })
+            .collect();
+        let spacing = (4.0 * std::f32::consts::PI / n as f32).sqrt();
+        let votes = exterior_votes(&xyz, &normals, spacing);
+        let cast = votes.iter().filter(|&&v| v != 0).count();
+        assert!(cast as f64 >= 0.95 * n as f64, "{cast} of {n} voted");
+        for (i, &v) in votes.iter().enumerate() {
+            let agrees = normals[i][0] * outward[i][0]
+                + normals[i][1] * outward[i][1]
+                + normals[i][2] * outward[i][2]
+                > 0.0;
+            assert!(v == 0 || (v > 0) == agrees, "point {i}: vote {v}");
+        }
+        // A square sheet has no inside: no votes.
+        let (w, h) = (100, 100);
+        let sheet: Vec<Vec3> = (0..w * h)
+            .map(|i| [(i % w) as f32 * 0.01, (i / w) as f32 * 0.01, 0.0])
+            .collect();
+        let up = vec![[0.0, 0.0, 1.0]; w * h];
+        assert!(exterior_votes(&sheet, &up, 0.01).iter().all(|&v| v == 0));
+    }
+
     #[test]
     fn terrain_faces_up() {
         // An open valley, normals with random signs: up. Away from its centroid would be down
@@ -194,7 +557,7 @@ mod tests {
             }
         }
         let mut curvature = vec![0.0f32; w * h];
-        propagate(&xyz, &grid(w, h), &mut normals, &mut curvature);
+        propagate(&xyz, &grid(w, h), &mut normals, &mut curvature, 0.0);
         assert!(
             normals.iter().all(|n| n[2] > 0.0),
             "{:?}",
@@ -218,7 +581,7 @@ mod tests {
         }
         let mut curvature: Vec<f32> = normals.iter().map(|n| n[2].signum()).collect();
         let before = curvature.clone();
-        propagate(&xyz, &grid(w, h), &mut normals, &mut curvature);
+        propagate(&xyz, &grid(w, h), &mut normals, &mut curvature, 0.0);
         for (i, nv) in normals.iter().enumerate() {
             let outward = [xyz[i][0], 0.0, xyz[i][2]];
             assert!(
