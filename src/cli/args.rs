@@ -31,7 +31,7 @@ pub enum Command {
     /// `nx ny nz curvature` added.
     ///
     /// Every input point is written, in input order, with every property it had (a property
-    /// already called nx, ny, nz or curvature is kept as <name>_input). Added, as float32:
+    /// already called nx, ny, nz or curvature is kept as `<name>_input`). Added, as float32:
     /// nx ny nz, the unit normal (covariance of the --geom-k neighbourhood; for meshes the
     /// area-weighted face normals), oriented by the input's normals when it has them, by
     /// propagation over the graph otherwise (--orient none: unoriented); curvature, signed: for point sets the mean curvature H in 1/length (1/R on a
@@ -392,7 +392,7 @@ pub struct HierarchyArgs {
     /// Boundary relaxation: paper (snap by the neighbours' average) or swa (assign it).
     #[arg(long, value_enum, default_value_t = RelaxArg::Paper)]
     pub relax: RelaxArg,
-    /// Also write these levels' partitions as level_<m> properties, e.g. 6,7,9.
+    /// Also write these levels' partitions as `level_<m>` properties, e.g. 6,7,9.
     #[arg(long, value_delimiter = ',', value_name = "LIST")]
     pub levels: Vec<usize>,
     /// How points no part claims are labelled: connected (each connected piece of what is left

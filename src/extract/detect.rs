@@ -29,7 +29,9 @@ pub struct DetectParams {
     /// s2: largest area fraction (paper 0.5; hagg 0.3, see [`DetectParams::default`]).
     pub max_area: f64,
     /// Also require the aggregate's mean boundary coupling to be below this fraction of the
-    /// level's other boundaries' ([`relative_boundary`]); `None`: no such condition.
+    /// level's other boundaries'
+    /// ([`relative_boundary`](crate::aggregate::saliency::relative_boundary)); `None`: no such
+    /// condition.
     pub max_relative: Option<f64>,
 }
 

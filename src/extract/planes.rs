@@ -1,4 +1,4 @@
-//! `--rest planes` (the `--planar` default) [R]: neighbouring segments merge while their union
+//! `--rest planes` (the `--planar` default) \[R\]: neighbouring segments merge while their union
 //! stays a plane.
 //!
 //! On a piecewise-planar scan the hierarchy finds a large plane as several salient pieces (each
