@@ -171,11 +171,14 @@ impl Factor {
     }
 }
 
-/// Per node: Σw·T (6), Σw·X1 (3), Σw·X2 (6), Σw (the area) and Σw·n (3), w = p_ik a_i.
+/// One node's moments: T (6), X1 (3), X2 (6), N1 (3).
+type Moments = [f64; 18];
+
+/// Per node: the [`Moments`] weighted and summed, then Σw (the area), w = p_ik a_i.
 type Sums = [f64; 19];
 
-/// One node's moments in [`Sums`] order, without the weight: T (6), X1 (3), X2 (6), N1 (3).
-type Moments = [f64; 18];
+/// Where [`Sums`] keeps the area.
+const AREA: usize = 18;
 
 /// Level 0's moments of point `i`: T = n nᵀ, X1 = x, X2 = x xᵀ and N1 = n (T and N1 0 where
 /// the normal is undefined).
@@ -198,13 +201,10 @@ fn point_moments(fine: &Level, i: usize) -> Moments {
 }
 
 fn accumulate(sum: &mut Sums, w: f64, m: &Moments) {
-    for (s, v) in sum[..15].iter_mut().zip(&m[..15]) {
+    for (s, v) in sum.iter_mut().zip(m) {
         *s += w * v;
     }
-    sum[15] += w;
-    for (s, v) in sum[16..].iter_mut().zip(&m[15..]) {
-        *s += w * v;
-    }
+    sum[AREA] += w;
 }
 
 /// How the aggregates' normal-spread curvature kn = √(D / (l1 + l2)) of §3.5 is cleaned of the
@@ -422,12 +422,12 @@ fn finish_planar(sums: Vec<Sums>, floor: Floor, kids: Option<Vec<[f64; 3]>>) -> 
         .into_par_iter()
         .with_min_len(1 << 10)
         .map(|s| {
-            let area = s[15];
+            let area = s[AREA];
             let inv = if area > 0.0 { 1.0 / area } else { 0.0 };
             let t: [f64; 6] = std::array::from_fn(|a| s[a] * inv);
             let x1: [f64; 3] = std::array::from_fn(|a| s[6 + a] * inv);
             let x2: [f64; 6] = std::array::from_fn(|a| s[9 + a] * inv);
-            let n1: [f64; 3] = std::array::from_fn(|a| s[16 + a] * inv);
+            let n1: [f64; 3] = std::array::from_fn(|a| s[15 + a] * inv);
             let ev = crate::geometry::eigen::eigenvalues(&t);
             let normal = crate::geometry::eigen::eigenvector(&t, ev[2]).unwrap_or([0.0; 3]);
             let c = super::level::covariance(&x1, &x2);

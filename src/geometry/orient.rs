@@ -5,10 +5,10 @@
 //!    from outside the bounding box; a point whose normal leads to an outside voxel one way and
 //!    to an enclosed one the other way votes for that sign; a point whose graph neighbourhood
 //!    (itself included) votes 60% one way is an anchor with that orientation
-//!  the points reached from the anchors, and regions without anchors smaller than 256 points
-//!    and 0.5% of all: a spanning forest grown from all anchors at once, most parallel normals
-//!    first (Prim's order, the angle between the two normals in 64 buckets); each normal flipped
-//!    to agree with the one it was reached from
+//!  the points reached from the anchors, and the regions without anchors smaller than the
+//!    larger of 256 points and 0.5% of all: a spanning forest grown from all anchors at once,
+//!    most parallel normals first (Prim's order, the angle between the two normals in 64
+//!    buckets); each normal flipped to agree with the one it was reached from
 //!  every other connected region (no enclosed volume: open sheets, scans of one side, parts too
 //!    thin or too sparse for one): the same tree from its first point; then an open sheet
 //!    facing mostly up or down (|Σ n| > N/2, |Σ n_z| ≥ |Σ n|/2) is turned up (terrain, towards
@@ -23,7 +23,7 @@
 //! leaves gaps wider than a voxel, get no anchors and rely on the tree.
 
 use crate::graph::NeighborGraph;
-use crate::math::Vec3;
+use crate::math::{dot, Vec3};
 
 /// Angle buckets of the tree's priority queue.
 const BUCKETS: usize = 64;
@@ -201,13 +201,50 @@ pub fn exterior_votes(xyz: &[Vec3], normals: &[Vec3], spacing: f32) -> Vec<i8> {
         .collect()
 }
 
+/// Calls `each(members, touches)` for every connected region of the points where `member`
+/// holds, joined along the graph's edges where `joined` holds; `touches` says whether some
+/// member has a neighbour, outside the region, where `touch` holds. Sequential, O(E).
+fn for_each_region(
+    graph: &NeighborGraph,
+    member: impl Fn(usize) -> bool,
+    joined: impl Fn(usize, usize) -> bool,
+    touch: impl Fn(usize) -> bool,
+    mut each: impl FnMut(&[usize], bool),
+) {
+    let n = graph.len();
+    let mut seen = vec![false; n];
+    let mut stack = Vec::new();
+    let mut members = Vec::new();
+    for s in 0..n {
+        if seen[s] || !member(s) {
+            continue;
+        }
+        members.clear();
+        let mut touches = false;
+        seen[s] = true;
+        stack.push(s);
+        while let Some(i) = stack.pop() {
+            members.push(i);
+            for &j in graph.neighbors(i) {
+                let j = j as usize;
+                if !member(j) {
+                    touches |= touch(j);
+                } else if !seen[j] && joined(i, j) {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+        each(&members, touches);
+    }
+}
+
 /// Anchors from [`exterior_votes`]: +1 / −1 where at least [`ANCHOR_MAJORITY`] of the point's
 /// graph neighbourhood (itself included) votes for that sign of its normal (a neighbour's vote
 /// counted for the point's own normal by the sign of their dot product) and the point lies in
 /// a region of at least [`ANCHOR_REGION`] agreeing anchors, 0 elsewhere.
 fn anchors(graph: &NeighborGraph, normals: &[Vec3], votes: &[i8]) -> Vec<i8> {
     use rayon::prelude::*;
-    let dot = |a: Vec3, b: Vec3| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
     let mut anchor: Vec<i8> = (0..votes.len())
         .into_par_iter()
         .with_min_len(1 << 12)
@@ -236,43 +273,27 @@ fn anchors(graph: &NeighborGraph, normals: &[Vec3], votes: &[i8]) -> Vec<i8> {
         })
         .collect();
     // Regions: anchors joined by edges along which their orientations agree.
-    let mut region = vec![u32::MAX; anchor.len()];
-    let mut stack = Vec::new();
-    let mut members = Vec::new();
-    for s in 0..anchor.len() {
-        if anchor[s] == 0 || region[s] != u32::MAX {
-            continue;
-        }
-        members.clear();
-        region[s] = s as u32;
-        stack.push(s);
-        while let Some(i) = stack.pop() {
-            members.push(i);
-            let oi = anchor[i] as f32;
-            for &j in graph.neighbors(i) {
-                let j = j as usize;
-                if anchor[j] == 0 || region[j] != u32::MAX {
-                    continue;
-                }
-                if oi * anchor[j] as f32 * dot(normals[i], normals[j]) > 0.0 {
-                    region[j] = s as u32;
-                    stack.push(j);
-                }
+    let mut small = Vec::new();
+    for_each_region(
+        graph,
+        |i| anchor[i] != 0,
+        |i, j| anchor[i] as f32 * anchor[j] as f32 * dot(normals[i], normals[j]) > 0.0,
+        |_| false,
+        |members, _| {
+            if members.len() < ANCHOR_REGION {
+                small.extend_from_slice(members);
             }
-        }
-        if members.len() < ANCHOR_REGION {
-            for &i in &members {
-                anchor[i] = 0;
-            }
-        }
+        },
+    );
+    for i in small {
+        anchor[i] = 0;
     }
     anchor
 }
 
 /// Orients `normals` (NaN where undefined, left alone) consistently over `graph`, negating
 /// `curvature` with each flipped normal; `spacing` is the median nearest-neighbour distance (0:
-/// no anchors, every component by its tree and vote). Returns the number of points flipped and
-/// the number of anchors.
+/// no anchors, every component by its tree and vote). Returns the number of points flipped.
 ///
 /// # Complexity
 /// O(E + V) (a bucket queue instead of a heap; each edge is pushed at most once from each end;
@@ -284,55 +305,34 @@ pub fn propagate(
     normals: &mut [Vec3],
     curvature: &mut [f32],
     spacing: f32,
-) -> (usize, usize) {
+) -> usize {
     let n = xyz.len();
     let anchor = if spacing > 0.0 {
         anchors(graph, normals, &exterior_votes(xyz, normals, spacing))
     } else {
         vec![0; n]
     };
-    let anchored = anchor.iter().filter(|&&a| a != 0).count();
     let defined = |i: usize| !normals[i][0].is_nan();
-    let dot = |a: Vec3, b: Vec3| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
     // The points that are no anchor, in connected regions: a small region beside anchors (a
     // crease band, a spot of unsure votes) takes its orientation from them; a large one, or
     // one beside none, is oriented on its own like a component without anchors (a box whose
     // enclosed volume leaked through a sparsely sampled face, touching an anchored sphere,
     // would otherwise be reached through the contact and come out inside out).
-    let free = {
-        let mut free = vec![false; n];
-        let mut seen = vec![false; n];
-        let mut stack = Vec::new();
-        let mut members = Vec::new();
-        let large = FREE_REGION.max(n / FREE_SHARE);
-        for s in 0..n {
-            if seen[s] || anchor[s] != 0 || !defined(s) {
-                continue;
-            }
-            members.clear();
-            let mut touches = false;
-            seen[s] = true;
-            stack.push(s);
-            while let Some(i) = stack.pop() {
-                members.push(i);
-                for &j in graph.neighbors(i) {
-                    let j = j as usize;
-                    if anchor[j] != 0 {
-                        touches = true;
-                    } else if !seen[j] && defined(j) {
-                        seen[j] = true;
-                        stack.push(j);
-                    }
-                }
-            }
+    let mut free = vec![false; n];
+    let large = FREE_REGION.max(n / FREE_SHARE);
+    for_each_region(
+        graph,
+        |i| anchor[i] == 0 && defined(i),
+        |_, _| true,
+        |j| anchor[j] != 0,
+        |members, touches| {
             if !touches || members.len() >= large {
-                for &i in &members {
+                for &i in members {
                     free[i] = true;
                 }
             }
-        }
-        free
-    };
+        },
+    );
     let mut visited = free.clone();
     let mut flip = vec![false; n];
     // Each bucket: (point, the point it was reached from), FIFO through `heads`.
@@ -459,7 +459,7 @@ pub fn propagate(
             flipped += 1;
         }
     }
-    (flipped, anchored)
+    flipped
 }
 
 #[cfg(test)]
