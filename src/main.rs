@@ -23,6 +23,76 @@ fn tune_allocator() {
 #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
 fn tune_allocator() {}
 
+/// The system allocator, with every block of [`HUGE_FROM`](huge::HUGE_FROM) bytes or more marked
+/// for transparent huge pages (`madvise(MADV_HUGEPAGE)`, as glibc's `glibc.malloc.hugetlb=1`
+/// tunable does for its own mappings, without needing the environment set before start-up). Such
+/// blocks are fresh mappings (the mmap threshold above), and the hierarchy allocates and frees
+/// many: on 1M points `segment` took 464k page faults, 270k with the advice, and ran 7.80 → 7.41 s,
+/// `features` 3.47 → 3.14 s (medians of 5 alternated runs, the same peak memory; the tunable,
+/// which also advises glibc's heaps, 120k faults). Where the kernel's setting is `never` the
+/// advice does nothing.
+#[cfg(target_os = "linux")]
+mod huge {
+    use std::alloc::{GlobalAlloc, Layout, System};
+
+    /// Blocks from this size on are advised.
+    pub const HUGE_FROM: usize = 2 << 20;
+
+    pub struct HugePages;
+
+    extern "C" {
+        fn madvise(addr: *mut std::ffi::c_void, len: usize, advice: i32) -> i32;
+    }
+    const MADV_HUGEPAGE: i32 = 14;
+    const PAGE: usize = 4096;
+
+    /// Advises the whole pages inside `[p, p + size)`; a failure only loses the advice.
+    fn advise(p: *mut u8, size: usize) {
+        if p.is_null() || size < HUGE_FROM {
+            return;
+        }
+        let start = (p as usize).next_multiple_of(PAGE);
+        let end = (p as usize + size) / PAGE * PAGE;
+        if end > start {
+            // SAFETY: the range lies inside a live allocation of `size` bytes at `p`; the advice
+            // changes how the kernel backs those pages, never their contents.
+            unsafe {
+                madvise(start as *mut std::ffi::c_void, end - start, MADV_HUGEPAGE);
+            }
+        }
+    }
+
+    // SAFETY: every call is forwarded to `System` unchanged; `advise` only adds a hint.
+    unsafe impl GlobalAlloc for HugePages {
+        unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+            // SAFETY: the caller's contract is `System`'s.
+            let p = unsafe { System.alloc(layout) };
+            advise(p, layout.size());
+            p
+        }
+        unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+            // SAFETY: as above.
+            let p = unsafe { System.alloc_zeroed(layout) };
+            advise(p, layout.size());
+            p
+        }
+        unsafe fn dealloc(&self, p: *mut u8, layout: Layout) {
+            // SAFETY: as above.
+            unsafe { System.dealloc(p, layout) }
+        }
+        unsafe fn realloc(&self, p: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+            // SAFETY: as above.
+            let q = unsafe { System.realloc(p, layout, new_size) };
+            advise(q, new_size);
+            q
+        }
+    }
+}
+
+#[cfg(target_os = "linux")]
+#[global_allocator]
+static ALLOCATOR: huge::HugePages = huge::HugePages;
+
 fn main() {
     tune_allocator();
     let cli = hagg::cli::args::Cli::parse();

@@ -464,6 +464,7 @@ fn bad_hierarchy_parameters_are_refused() {
         (vec!["--eta", "1.5"], "--eta"),
         (vec!["--delta1", "0.7"], "--delta1"),
         (vec!["--theta", "0"], "--theta"),
+        (vec!["--interp-max", "0"], "--interp-max"),
         (vec!["--planar", "--rescale", "none"], "--planar"),
         (vec!["--nu-r", "-2"], "--nu-r"),
         (vec!["--rho-k", "-1"], "--rho-k"),

@@ -90,12 +90,29 @@ impl SalientSeeds {
     }
 }
 
+/// The default m_P, the most seeds a node interpolates from (`--interp-max`): ALGORITHM.md
+/// §2.3/§9's 6 [R]. hypre advises "4 or 5 elements per row"; measured 2026-12-17 with
+/// orientation and fC the defaults (mean ARI / mean worst / parts found, m_P 6 → 4 → 3): the
+/// issue-4 grid 0.853 / 0.737 / 111 → 0.848 / 0.759 / 112 → 0.855 / 0.763 / 113; its seed-2
+/// scenes 0.820 / 0.710 / 119 → 0.850 / 0.746 / 113 → 0.862 / 0.709 / 108; the held-out layouts
+/// 3–5 (100k) 0.902 / 0.646 / 18 → 0.904 / 0.893 / 18 → 0.910 / 0.789 / 17; the blocks sweep
+/// (`--planar`, faces as the truth) 0.930 / 0.884 / 504 → 0.895 / 0.881 / 474 → 0.891 / 0.879 /
+/// 463. At 1M points level 1's mean degree goes 45 → 38 → 34, peak memory 592 → 543 → 496 MB,
+/// `segment` 3% / 5% faster. But with 4 or 3 the snowman's large sphere is no longer a
+/// feature (its `label` is still right, ARI 0.974): level 8 holds it in three pieces beside
+/// the small sphere and the last step merges all four, where with 6 it forms at level 9; with 4
+/// below level 1, 2 or 3 and 6 above, the same, and below 1 or 2 the sphere on the cube falls
+/// to 0.54 / 0.25; with 4 and salient seeds (`--seeds salient`) the snowman's sphere is found
+/// again (grid 0.849 / 0.764 / 112) but the sphere on the cube falls to 0.29. So 6 stays the
+/// default and the others are an option for speed and memory.
+pub const INTERP_MAX: usize = 6;
+
 impl Default for CoarsenParams {
     fn default() -> Self {
         CoarsenParams {
             theta: 0.2,
             truncate_relative: 0.1,
-            truncate_max: 6,
+            truncate_max: INTERP_MAX,
             keep_salient: None,
         }
     }

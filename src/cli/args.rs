@@ -1,5 +1,6 @@
 //! Command-line arguments (clap derive). No logic: validation and defaults are in `config`.
 
+use crate::aggregate::coarsen::INTERP_MAX as INTERP_MAX_DEFAULT;
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -299,6 +300,13 @@ pub struct HierarchyArgs {
     /// θ ∈ (0, 1): strong-coupling threshold for seeds. Larger keeps more nodes per level.
     #[arg(long, default_value_t = 0.2, allow_negative_numbers = true)]
     pub theta: f64,
+    /// m_P: each point (each aggregate, above level 0) interpolates from at most this many
+    /// seeds, its strongest (ALGORITHM.md §2.3's truncation of P). Fewer make every coarse level
+    /// sparser, and the hierarchy faster and smaller (3: 16% less memory at 1M points, the same
+    /// mean scores on the quality sweep), but can change which large parts the top levels form
+    /// (README).
+    #[arg(long, default_value_t = INTERP_MAX_DEFAULT, value_name = "M")]
+    pub interp_max: usize,
     /// Which aggregates become nodes of the next level: coupling (the paper's test: a part,
     /// coupled only to what surrounds it, is merged with that at the next level) or salient (also
     /// every aggregate that passes the detection rule below stays a node, so a part once formed

@@ -212,6 +212,9 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
     check("--theta", h.theta > 0.0 && h.theta < 1.0, || {
         format!("{} must lie in (0, 1)", h.theta)
     })?;
+    check("--interp-max", h.interp_max >= 1, || {
+        format!("{} must be at least 1", h.interp_max)
+    })?;
     check("--s1", h.s1 >= 0.0 && h.s1 < 1.0, || {
         format!("{} must lie in [0, 1)", h.s1)
     })?;
@@ -352,6 +355,7 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
         pyramid: crate::aggregate::PyramidConfig {
             coarsen: crate::aggregate::coarsen::CoarsenParams {
                 theta: h.theta,
+                truncate_max: h.interp_max,
                 ..Default::default()
             },
             rescale: match h.rescale {

@@ -1,5 +1,5 @@
-//! Memory-mapping of input files: the only `unsafe` in the library (the binary has one more,
-//! an allocator tunable in `main.rs`).
+//! Memory-mapping of input files: the only `unsafe` in the library (the binary has more, in
+//! `main.rs`: an allocator tunable and a global allocator that advises huge pages).
 
 use crate::error::{Error, Result};
 use std::path::Path;
