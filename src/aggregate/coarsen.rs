@@ -97,7 +97,7 @@ impl SalientSeeds {
 /// scenes 0.820 / 0.710 / 119 → 0.850 / 0.746 / 113 → 0.862 / 0.709 / 108; the held-out layouts
 /// 3–5 (100k) 0.902 / 0.646 / 18 → 0.904 / 0.893 / 18 → 0.910 / 0.789 / 17; the blocks sweep
 /// (`--planar`, faces as the truth) 0.930 / 0.884 / 504 → 0.895 / 0.881 / 474 → 0.891 / 0.879 /
-/// 463. At 1M points level 1's mean degree goes 45 → 38 → 34, peak memory 592 → 543 → 496 MB,
+/// 463. At 1M points level 1's mean degree goes 45 → 38 → 34, peak memory 621 → 569 → 520 MB,
 /// `segment` 3% / 5% faster. But with 4 or 3 the snowman's large sphere is no longer a
 /// feature (its `label` is still right, ARI 0.974): level 8 holds it in three pieces beside
 /// the small sphere and the last step merges all four, where with 6 it forms at level 9; with 4
