@@ -365,6 +365,43 @@ fn segmentation_is_a_deterministic_partition() {
 }
 
 #[test]
+fn interp_max_thins_the_coarse_levels() {
+    // Fewer interpolation weights per row make level 1 sparser (the option's point); the report
+    // records the value used.
+    let dir = tempdir("segment-interp-max");
+    let level1 = |m: &str| {
+        let (out, report) = (
+            dir.join(format!("o{m}.ply")),
+            dir.join(format!("r{m}.json")),
+        );
+        let (code, _, err) = run(&[
+            &"segment",
+            &sample("b9_training.ply"),
+            &"-o",
+            &out,
+            &"--report",
+            &report,
+            &"--interp-max",
+            &m,
+            &"-q",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+        assert_eq!(
+            v["parameters"]["pyramid"]["coarsen"]["truncate_max"].as_u64(),
+            Some(m.parse().unwrap())
+        );
+        v["levels"][1]["mean_degree"].as_f64().unwrap()
+    };
+    let (six, two) = (level1("6"), level1("2"));
+    assert!(
+        two < 0.9 * six,
+        "level 1's mean degree: m_P 2 {two}, 6 {six}"
+    );
+}
+
+#[test]
 fn segment_cli_writes_labels_and_scores_them() {
     let dir = tempdir("segment-cli");
     let out = dir.join("b9.ply");
