@@ -46,16 +46,23 @@ mod huge {
     const MADV_HUGEPAGE: i32 = 14;
     const PAGE: usize = 4096;
 
-    /// Advises the whole pages inside `[p, p + size)`; a failure only loses the advice.
+    /// Advises every page that `[p, p + size)` touches; a failure only loses the advice.
+    ///
+    /// The whole mapping, not only the pages inside the block: glibc's block starts 16 bytes into
+    /// its mapping, and advising from the next page on split the mapping in two areas with
+    /// different flags, so glibc's `mremap` for a growing block failed (`EFAULT`: the range
+    /// spans two areas) and it copied the block instead. On 1M points that copying was 42% of
+    /// `segment`'s page faults.
     fn advise(p: *mut u8, size: usize) {
         if p.is_null() || size < HUGE_FROM {
             return;
         }
-        let start = (p as usize).next_multiple_of(PAGE);
-        let end = (p as usize + size) / PAGE * PAGE;
+        let start = p as usize / PAGE * PAGE;
+        let end = (p as usize + size).next_multiple_of(PAGE);
         if end > start {
-            // SAFETY: the range lies inside a live allocation of `size` bytes at `p`; the advice
-            // changes how the kernel backs those pages, never their contents.
+            // SAFETY: the range covers the pages of a live allocation of `size` bytes at `p` (for a
+            // block this large, its own mapping); the advice changes how the kernel backs those
+            // pages, never their contents.
             unsafe {
                 madvise(start as *mut std::ffi::c_void, end - start, MADV_HUGEPAGE);
             }
