@@ -36,6 +36,18 @@ struct ChunkRows {
     diag_c: Vec<f64>,
 }
 
+impl ChunkRows {
+    /// Empties the rows, keeping the buffers.
+    fn clear(&mut self) {
+        self.cols.clear();
+        self.w.clear();
+        self.c.clear();
+        self.lens.clear();
+        self.diag_w.clear();
+        self.diag_c.clear();
+    }
+}
+
 /// One worker's reusable buffers.
 #[derive(Default)]
 struct Scratch {
@@ -108,10 +120,16 @@ pub fn galerkin<F: Fn(usize, usize) -> f64 + Sync>(
     let nchunks = coarse.div_ceil(chunk);
     let batch = 8 * threads;
     let mut up = ChunkRows::default();
+    // One output buffer per chunk of a batch, kept for the next batch: fresh ones were grown
+    // from empty by doubling and freed after each batch, and refilling freed heap pages took
+    // page faults on every batch.
+    let mut outs: Vec<ChunkRows> = (0..batch).map(|_| ChunkRows::default()).collect();
     for b in (0..nchunks).step_by(batch) {
-        let outs: Vec<ChunkRows> = (b..(b + batch).min(nchunks))
-            .into_par_iter()
-            .map(|c| {
+        let count = (b + batch).min(nchunks) - b;
+        outs[..count]
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(o, out)| {
                 // A chunk never runs inside another on the same thread (the body makes no rayon
                 // call), so the lock is free; a fresh scratch covers any other case.
                 let slot = rayon::current_thread_index().unwrap_or(0) % threads;
@@ -122,12 +140,12 @@ pub fn galerkin<F: Fn(usize, usize) -> f64 + Sync>(
                     None => &mut own,
                 };
                 scratch.prepare(coarse, fine);
+                let c = b + o;
                 let rows = (c * chunk, ((c + 1) * chunk).min(coarse));
-                chunk_products(level, p, &pt, rows, phi, scratch)
-            })
-            .collect();
+                chunk_products(level, p, &pt, rows, phi, scratch, out);
+            });
         // Appended in chunk order: one buffer, grown by doubling (mremap for large blocks).
-        for ch in outs {
+        for ch in &outs[..count] {
             let base = up.cols.len();
             up.lens.extend(ch.lens.iter().map(|l| base + l));
             up.cols.extend_from_slice(&ch.cols);
@@ -138,6 +156,7 @@ pub fn galerkin<F: Fn(usize, usize) -> f64 + Sync>(
         }
     }
     drop(pool);
+    drop(outs);
     // Pᵀ's last use: free it before the assembly, the step's memory peak.
     drop(pt);
     expand_symmetric(coarse, up)
@@ -236,7 +255,8 @@ fn chunk_products<F: Fn(usize, usize) -> f64>(
     (first, end): (usize, usize),
     phi: Option<&F>,
     scratch: &mut Scratch,
-) -> ChunkRows {
+    out: &mut ChunkRows,
+) {
     let w = &level.coupling;
     let counts: Option<&[f32]> = match &level.count {
         EntryCounts::Unit => None,
@@ -298,7 +318,7 @@ fn chunk_products<F: Fn(usize, usize) -> f64>(
     }
     let a_row = |r: usize| (if r == 0 { 0 } else { a_lens[r - 1] }, a_lens[r]);
     // Step 2: row k of PᵀA, diagonal and upper triangle.
-    let mut out = ChunkRows::default();
+    out.clear();
     for k in first..end {
         let (kids, pk) = pt.row(k);
         row.reserve(
@@ -345,7 +365,6 @@ fn chunk_products<F: Fn(usize, usize) -> f64>(
     for &i in children.iter() {
         slot_of[i as usize] = u32::MAX;
     }
-    out
 }
 
 /// The full symmetric matrix from its strict upper triangle (rows ascending), in place: row k
