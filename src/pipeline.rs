@@ -596,6 +596,9 @@ pub struct SegmentConfig {
     /// label the points no feature claims (`None`: the top level); with `Rest::Planes`, the
     /// level they start from (`None`: the coarsest level with at least 1/s1 aggregates).
     pub partition_level: Option<usize>,
+    /// With `Rest::Connected` and `Rest::Planes`: how the label boundaries are moved onto the
+    /// creases.
+    pub snap: crate::extract::partition::Snap,
     /// With `Rest::Planes`: when two neighbouring segments are one plane.
     pub planes: crate::extract::planes::PlaneMerge,
     /// Levels to write as `level_<m>` partitions.
@@ -736,16 +739,24 @@ pub fn segment(
     // `label` with connected rest pieces or planes reads the fine graph, the couplings' last
     // use; the other outputs need P only.
     let mut plane_merge = None;
+    // The normals, wherever the pyramid left them (it moves them in when a factor reads them).
+    let normals = if features.geometry.normals.is_empty() {
+        &pyramid.levels[0].fine_normals[..]
+    } else {
+        &features.geometry.normals[..]
+    };
     let graph_label = match config.rest {
         partition::Rest::Aggregates => None,
         partition::Rest::Connected => {
             let l0 = &pyramid.levels[0];
+            let snap = (config.snap.sweeps > 0).then_some((normals, config.snap));
             Some(partition::labels_connected(
                 &found,
                 delta2,
                 (&l0.coupling.offsets[..], &l0.coupling.cols[..]),
                 |i| l0.area_at(i),
                 config.detect.min_area * total,
+                snap,
             ))
         }
         partition::Rest::Planes => {
@@ -773,7 +784,18 @@ pub fn segment(
                 crate::extract::planes::SLIVER_OF_S1 * config.detect.min_area * total,
             );
             plane_merge = Some(crate::extract::planes::PlaneMergeReport { level, ..report });
-            Some(label)
+            if config.snap.sweeps > 0 {
+                let mut snapped: Vec<u64> = label.iter().map(|&l| l as u64).collect();
+                partition::snap_boundaries(
+                    &mut snapped,
+                    (&l0.coupling.offsets[..], &l0.coupling.cols[..]),
+                    normals,
+                    config.snap,
+                );
+                Some(partition::densify(snapped))
+            } else {
+                Some(label)
+            }
         }
     };
     pyramid.drop_couplings();

@@ -162,6 +162,54 @@ fn sphere_on_cube_separates_the_sphere() {
     assert!(straddle <= 0.1, "{straddle}");
 }
 
+/// The `label` partition's score against a scene's parts (per input point).
+fn label_score(
+    parts: &[synthetic::Primitive],
+    n: usize,
+    s2: f64,
+    sweeps: usize,
+) -> hagg::score::Score {
+    let scene = synthetic::scene(parts, n, 0.0, 3);
+    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let mut config = SegmentConfig::default();
+    config.detect.max_area = s2;
+    config.snap.sweeps = sweeps;
+    let seg = segment(&cloud, &config, &NoProgress);
+    let mut label = vec![0i64; n];
+    for (s, &i) in seg.features.order.iter().enumerate() {
+        label[i as usize] = i64::from(seg.label[s]);
+    }
+    let truth: Vec<i64> = scene.labels.iter().map(|&t| i64::from(t)).collect();
+    hagg::score::score(&label, &truth, None)
+}
+
+#[test]
+fn snapping_moves_label_boundaries_onto_the_crease() {
+    // The sphere meets the cube at a concave crease; without the sweeps the label boundary sits
+    // where the refinement left it, a few spacings off (measured: ARI 0.952 → 0.970, the
+    // sphere's best IoU 0.963 → 0.977; the same scene as `generate sphere-on-cube --seed 3`).
+    let parts = synthetic::sphere_on_cube();
+    let (off, on) = (
+        label_score(&parts, 40_000, 0.75, 0),
+        label_score(&parts, 40_000, 0.75, 8),
+    );
+    let iou = |s: &hagg::score::Score, p: i64| s.parts.iter().find(|e| e.0 == p).unwrap().2;
+    assert!(
+        on.ari >= off.ari + 0.005,
+        "ARI {} with snapping, {} without",
+        on.ari,
+        off.ari
+    );
+    for p in 0..2 {
+        assert!(
+            iou(&on, p) >= iou(&off, p),
+            "part {p}: IoU {} with snapping, {} without",
+            iou(&on, p),
+            iou(&off, p)
+        );
+    }
+}
+
 fn pyramid(n: usize, rescale: Rescale, degree_cap: f64) -> (Pyramid, hagg::pipeline::Features) {
     let scene = synthetic::scene(&synthetic::snowman(), n, 0.0, 5);
     let cloud = synthetic::to_cloud(&scene.sample, false);
@@ -502,6 +550,7 @@ fn bad_hierarchy_parameters_are_refused() {
         (vec!["--delta1", "0.7"], "--delta1"),
         (vec!["--theta", "0"], "--theta"),
         (vec!["--interp-max", "0"], "--interp-max"),
+        (vec!["--snap-nu", "0"], "--snap-nu"),
         (vec!["--planar", "--rescale", "none"], "--planar"),
         (vec!["--nu-r", "-2"], "--nu-r"),
         (vec!["--rho-k", "-1"], "--rho-k"),

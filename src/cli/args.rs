@@ -1,6 +1,7 @@
 //! Command-line arguments (clap derive). No logic: validation and defaults are in `config`.
 
 use crate::aggregate::coarsen::INTERP_MAX as INTERP_MAX_DEFAULT;
+use crate::extract::partition::{SNAP_NU as SNAP_NU_DEFAULT, SNAP_SWEEPS as SNAP_SWEEPS_DEFAULT};
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -411,6 +412,18 @@ pub struct HierarchyArgs {
     /// --plane-angle and --plane-growth). Default: connected; planes with --planar.
     #[arg(long, value_enum)]
     pub rest: Option<RestArg>,
+    /// With --rest connected or planes: sweeps that pull the label boundaries back onto the
+    /// creases. A boundary comes from curvature, which a crease raises over the whole --geom-k
+    /// neighbourhood, so it often runs a few point spacings off the crease; each sweep moves
+    /// every boundary point to the neighbouring label whose points' normals agree best with its
+    /// own (by at most one graph edge). It can erode strips only one or two spacings wide.
+    /// 0 leaves the boundaries where the refinement (and the plane merge) put them
+    #[arg(long, value_name = "N", default_value_t = SNAP_SWEEPS_DEFAULT)]
+    pub snap_sweeps: usize,
+    /// How sharply --snap-sweeps weighs the normals: a neighbour votes exp(−ν θ) for its
+    /// label, θ the angle between the two normals (radians, unoriented; must be > 0)
+    #[arg(long, value_name = "NU", default_value_t = SNAP_NU_DEFAULT)]
+    pub snap_nu: f64,
     /// With --rest aggregates: the level whose aggregates label the points no part claims
     /// (default: the top level). With --rest planes: the level the merging starts from
     /// (default: the coarsest level with at least 1/s1 aggregates; the top level if none has).

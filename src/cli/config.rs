@@ -212,6 +212,11 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
     check("--theta", h.theta > 0.0 && h.theta < 1.0, || {
         format!("{} must lie in (0, 1)", h.theta)
     })?;
+    check(
+        "--snap-nu",
+        h.snap_nu > 0.0 && h.snap_nu.is_finite(),
+        || format!("{} must be a positive number", h.snap_nu),
+    )?;
     check("--interp-max", h.interp_max >= 1, || {
         format!("{} must be at least 1", h.interp_max)
     })?;
@@ -397,6 +402,10 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             RestArg::Planes => crate::extract::partition::Rest::Planes,
         },
         partition_level: h.partition_level,
+        snap: crate::extract::partition::Snap {
+            sweeps: h.snap_sweeps,
+            nu: h.snap_nu,
+        },
         planes,
         output_levels: h.levels.clone(),
     })

@@ -1,6 +1,7 @@
 //! From overlapping refined features to per-point output (ALGORITHM.md §4.1).
 
 use crate::aggregate::saliency::Saliency;
+use rayon::prelude::*;
 
 /// A refined salient feature.
 #[derive(Debug, Clone, PartialEq)]
@@ -151,7 +152,8 @@ pub(crate) fn pieces(
 /// the nodes left are split into the connected pieces of the fine graph (`offsets`, `cols`:
 /// symmetric CSR) among them, and a piece of area below `min_area` joins the neighbouring
 /// segment (feature or piece) it shares the most edges with (ties: the earlier one), unless it
-/// touches none.
+/// touches none. With `snap` (the normals per node and the sweeps), the boundaries are then
+/// moved onto the creases ([`snap_boundaries`]).
 ///
 /// A feature cut out of a surface leaves the rest as one piece, where the top level's two or
 /// three aggregates cut it wherever the coarsest merges happened to fall.
@@ -164,6 +166,7 @@ pub fn labels_connected(
     (offsets, cols): (&[usize], &[u32]),
     area: impl Fn(usize) -> f64,
     min_area: f64,
+    snap: Option<(&[[f32; 3]], Snap)>,
 ) -> Vec<i32> {
     let n = offsets.len() - 1;
     let (mut provisional, f) = claims(n, features, delta2);
@@ -234,7 +237,130 @@ pub fn labels_connected(
             *p = t;
         }
     }
+    if let Some((normals, snap)) = snap {
+        snap_boundaries(&mut provisional, (offsets, cols), normals, snap);
+    }
     densify(provisional)
+}
+
+/// How far [`snap_boundaries`] moves the label boundaries, and how sharply it weighs normals.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Snap {
+    /// Sweeps (each moves a boundary by at most one graph edge); 0 disables.
+    pub sweeps: usize,
+    /// ν: a neighbour's vote is exp(−ν θ), θ ∈ [0, π/2] the angle between the two normals.
+    pub nu: f64,
+}
+
+/// The default [`Snap::sweeps`].
+pub const SNAP_SWEEPS: usize = 8;
+
+/// The default [`Snap::nu`].
+pub const SNAP_NU: f64 = 5.0;
+
+impl Default for Snap {
+    /// Measured on the issue-4 grid (mean ARI / mean worst / parts found; without: 0.853 /
+    /// 0.737 / 111): ν 5 with 8 sweeps 0.860 / 0.744 / 119, ν 10 0.859 / 0.744 / 119, ν 2
+    /// 0.858 / 0.742 / 117. ν 5 on the seed-2 grid 0.827 / 0.715 / 123 (without: 0.820 / 0.710 /
+    /// 119), the held-out layouts 0.913 / 0.655 / 18 (0.902 / 0.646 / 18), the blocks with
+    /// `--planar` 0.937 / 0.897 / 573 faces (0.930 / 0.884 / 504).
+    fn default() -> Self {
+        Snap {
+            sweeps: SNAP_SWEEPS,
+            nu: SNAP_NU,
+        }
+    }
+}
+
+/// Moves label boundaries onto the creases: in each sweep every point with a neighbour of another
+/// label takes the neighbouring label whose points' normals agree best with its own (the sum of
+/// exp(−ν θ_ij) over the neighbours of that label), when that sum beats its own label's.
+/// Returns the number of moves.
+///
+/// Why: a boundary comes from ω, whose curvature term is raised over the whole k_geom
+/// neighbourhood of a crease, and from the refinement's thresholds, so it often runs a few
+/// spacings off the crease in ragged strips (parts on a slab lost 5–10% of their points to it at
+/// 100k). Across a crease the normals differ by the crease's angle and a neighbour there votes
+/// almost nothing; on a face they agree, so a point on the wrong side of a crease is outvoted by
+/// its face's label once enough of its neighbours there carry it. A boundary moves at most one
+/// edge per sweep, and a straight one across a flat face, where only the counts vote, stays put.
+/// Layout 1 of the issue-4 grid at 100k points: 271, 357, 456 and 513 points change after 1, 2,
+/// 4 and 8 sweeps, 434 of the 513 onto their true part, and every part's best IoU rises
+/// (0.893 → 0.908 the weakest).
+///
+/// # Complexity
+/// O(E) for the first sweep, then the moved points' neighbourhoods only; each sweep decides in
+/// parallel from the labels before it (Jacobi), ties by the smaller label, so the result is the
+/// same for any thread count.
+pub fn snap_boundaries(
+    label: &mut [u64],
+    (offsets, cols): (&[usize], &[u32]),
+    normals: &[[f32; 3]],
+    snap: Snap,
+) -> usize {
+    let n = label.len();
+    let row = |i: usize| &cols[offsets[i]..offsets[i + 1]];
+    let on_boundary =
+        |i: usize, label: &[u64]| row(i).iter().any(|&j| label[j as usize] != label[i]);
+    // The label point i moves to, if any.
+    let decide = |i: usize, label: &[u64]| -> Option<u64> {
+        let ni = normals[i];
+        if !ni[0].is_finite() || !on_boundary(i, label) {
+            return None;
+        }
+        let mut votes: Vec<(u64, f64)> = Vec::new();
+        for &j in row(i) {
+            let nj = normals[j as usize];
+            if !nj[0].is_finite() {
+                continue;
+            }
+            let c = (ni[0] * nj[0] + ni[1] * nj[1] + ni[2] * nj[2])
+                .abs()
+                .min(1.0);
+            let v = (-snap.nu * f64::from(c.acos())).exp();
+            let l = label[j as usize];
+            match votes.iter_mut().find(|e| e.0 == l) {
+                Some(e) => e.1 += v,
+                None => votes.push((l, v)),
+            }
+        }
+        let own = label[i];
+        let mine = votes.iter().find(|e| e.0 == own).map_or(0.0, |e| e.1);
+        let best = votes
+            .iter()
+            .filter(|e| e.0 != own)
+            .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))?;
+        (best.1 > mine).then_some(best.0)
+    };
+    let mut active: Vec<u32> = (0..n as u32)
+        .into_par_iter()
+        .with_min_len(1 << 12)
+        .filter(|&i| on_boundary(i as usize, label))
+        .collect();
+    let mut moved = 0;
+    for _ in 0..snap.sweeps {
+        let moves: Vec<(u32, u64)> = active
+            .par_iter()
+            .with_min_len(1 << 10)
+            .filter_map(|&i| decide(i as usize, label).map(|l| (i, l)))
+            .collect();
+        if moves.is_empty() {
+            break;
+        }
+        for &(i, l) in &moves {
+            label[i as usize] = l;
+        }
+        moved += moves.len();
+        // Only the moved points and their neighbours can decide differently next sweep.
+        active.clear();
+        for &(i, _) in &moves {
+            active.push(i);
+            active.extend_from_slice(row(i as usize));
+        }
+        active.par_sort_unstable();
+        active.dedup();
+    }
+    moved
 }
 
 #[cfg(test)]
@@ -281,7 +407,7 @@ pub(crate) mod tests {
     #[test]
     fn a_feature_cut_out_of_a_path_leaves_two_pieces() {
         let (o, c) = csr(10, &path(10));
-        let l = labels_connected(&[feature(0, &[4, 5])], 0.85, (&o, &c), |_| 1.0, 2.0);
+        let l = labels_connected(&[feature(0, &[4, 5])], 0.85, (&o, &c), |_| 1.0, 2.0, None);
         // Pieces {0..3} and {6..9} (4 nodes each), the feature {4, 5}.
         assert_eq!(l, vec![0, 0, 0, 0, 2, 2, 1, 1, 1, 1]);
     }
@@ -290,16 +416,69 @@ pub(crate) mod tests {
     fn small_pieces_join_their_neighbour() {
         let (o, c) = csr(10, &path(10));
         // Both pieces (area 4) are below the smallest part (5): they join the feature.
-        let l = labels_connected(&[feature(0, &[4, 5])], 0.85, (&o, &c), |_| 1.0, 5.0);
+        let l = labels_connected(&[feature(0, &[4, 5])], 0.85, (&o, &c), |_| 1.0, 5.0, None);
         assert_eq!(l, vec![0; 10]);
         // A lone node between two features joins the one it shares more edges with.
         let mut edges = path(7);
         edges.push((3, 5));
         let (o, c) = csr(7, &edges);
         let f = [feature(0, &[0, 1, 2]), feature(1, &[4, 5, 6])];
-        let l = labels_connected(&f, 0.85, (&o, &c), |_| 1.0, 2.0);
+        let l = labels_connected(&f, 0.85, (&o, &c), |_| 1.0, 2.0, None);
         assert_eq!(l[3], l[4], "{l:?}");
         assert_ne!(l[3], l[2], "{l:?}");
+    }
+
+    /// A strip `w` points wide of an L-shaped sheet: `s` along the profile, the first `crease`
+    /// rows flat (normal z), the rest upright (normal x); 8-neighbour grid. Node `s * w + y`.
+    fn sheet(rows: usize, w: usize, crease: usize) -> (Vec<usize>, Vec<u32>, Vec<[f32; 3]>) {
+        let mut edges = Vec::new();
+        for s in 0..rows {
+            for y in 0..w {
+                for (ds, dy) in [(0, 1), (1, -1), (1, 0), (1, 1)] {
+                    let (t, z) = (s as i64 + ds, y as i64 + dy);
+                    if t < rows as i64 && (0..w as i64).contains(&z) {
+                        edges.push(((s * w + y) as u32, (t as usize * w + z as usize) as u32));
+                    }
+                }
+            }
+        }
+        let (o, c) = csr(rows * w, &edges);
+        let normals = (0..rows * w)
+            .map(|i| {
+                if i / w < crease {
+                    [0.0, 0.0, 1.0]
+                } else {
+                    [1.0, 0.0, 0.0]
+                }
+            })
+            .collect();
+        (o, c, normals)
+    }
+
+    #[test]
+    fn snapping_returns_a_strip_across_a_crease_to_its_face() {
+        let (rows, w, crease) = (12, 6, 6);
+        let (o, c, normals) = sheet(rows, w, crease);
+        // Label 0 reaches one row past the crease onto the upright face.
+        let mut label: Vec<u64> = (0..rows * w).map(|i| u64::from(i / w > crease)).collect();
+        let moved = snap_boundaries(&mut label, (&o, &c), &normals, Snap::default());
+        let want: Vec<u64> = (0..rows * w).map(|i| u64::from(i / w >= crease)).collect();
+        assert_eq!(label, want);
+        assert_eq!(moved, w);
+    }
+
+    #[test]
+    fn snapping_leaves_a_straight_boundary_on_a_flat_face() {
+        let (rows, w) = (12, 6);
+        // Every normal alike: only the counts vote, and a straight boundary keeps its place.
+        let (o, c, normals) = sheet(rows, w, rows);
+        let mut label: Vec<u64> = (0..rows * w).map(|i| u64::from(i / w >= 4)).collect();
+        let before = label.clone();
+        assert_eq!(
+            snap_boundaries(&mut label, (&o, &c), &normals, Snap::default()),
+            0
+        );
+        assert_eq!(label, before);
     }
 
     #[test]
@@ -307,7 +486,7 @@ pub(crate) mod tests {
         let mut edges = path(4);
         edges.extend([(4, 5), (5, 6)]);
         let (o, c) = csr(7, &edges);
-        let l = labels_connected(&[], 0.85, (&o, &c), |_| 1.0, 1.0);
+        let l = labels_connected(&[], 0.85, (&o, &c), |_| 1.0, 1.0, None);
         assert_eq!(l, vec![0, 0, 0, 0, 1, 1, 1]);
     }
 }
