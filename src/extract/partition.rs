@@ -263,7 +263,9 @@ impl Default for Snap {
     /// 0.737 / 111): ν 5 with 8 sweeps 0.860 / 0.744 / 119, ν 10 0.859 / 0.744 / 119, ν 2
     /// 0.858 / 0.742 / 117. ν 5 on the seed-2 grid 0.827 / 0.715 / 123 (without: 0.820 / 0.710 /
     /// 119), the held-out layouts 0.913 / 0.655 / 18 (0.902 / 0.646 / 18), the blocks with
-    /// `--planar` 0.937 / 0.897 / 573 faces (0.930 / 0.884 / 504).
+    /// `--planar` 0.937 / 0.897 / 573 faces (0.930 / 0.884 / 504). Moving only when the best
+    /// label's votes exceed 1.5× the point's own: blocks 0.939 / 0.897 / 603, but the grid 0.856
+    /// / 0.741 / 118 and building.ply 0.786 (0.792).
     fn default() -> Self {
         Snap {
             sweeps: SNAP_SWEEPS,
