@@ -29,7 +29,8 @@ fn tune_allocator() {}
 /// blocks are fresh mappings (the mmap threshold above), and the hierarchy allocates and frees
 /// many: on 1M points `segment` took 464k page faults, 270k with the advice, and ran 7.80 → 7.41 s,
 /// `features` 3.47 → 3.14 s (medians of 5 alternated runs, the same peak memory; the tunable,
-/// which also advises glibc's heaps, 120k faults). Where the kernel's setting is `never` the
+/// which also advises glibc's heaps, 120k faults). That advice split the mappings (see
+/// `advise`); advising the whole mapping, a later run went 282k → 153k faults. Where the kernel's setting is `never` the
 /// advice does nothing.
 #[cfg(target_os = "linux")]
 mod huge {
