@@ -235,19 +235,21 @@ pub enum KnNoise {
 /// Swept: 0.1 scored mean ARI 0.679 on the issue-4 grid, 0.5 0.667.
 pub const CHILDREN_MIN_GROWTH: f64 = 0.1;
 
-/// The §3.4 moments of the level whose composed interpolation from level 0 is `chain` (P⁰, P¹,
-/// …, the last one this level's), straight from level 0's normals and positions: π-averaging
-/// level by level gives the same moments (Σ_j p_ij a_i/a_j · p_jk a_j/a_k = (P⁰P¹)_ik a_i/a_k),
-/// so the large levels below the first factor that reads them need not carry them (at 1M points
-/// levels 1–2 would hold 66 MB of moments).
+/// The §3.4 moments of the level whose interpolation chain from level 0 is `chain` (P⁰, P¹, …,
+/// the last one this level's), from level 0's normals and positions: the raw sums Σ p a·m are
+/// pushed up one matrix at a time (level 1's sums from the points through P⁰, level 2's from
+/// level 1's through P¹, …), which gives the π-averages of the composed interpolation
+/// (Σ_j p_ij a_i/a_j · p_jk a_j/a_k = (P⁰P¹)_ik a_i/a_k). Only the sums of the level being made
+/// and the one below it exist at a time (at 1M points level 1's, 54 MB, for the first push), so
+/// the large levels below the first factor that reads the moments need not carry them.
 ///
-/// The chain above level 0 is composed once, Q = P¹⋯P^{s−1} (rows over level-1 nodes, a third
-/// of level 0 and a few entries each); each point then adds its moments through P⁰ᵢ and the Q
-/// rows it reaches, term by term in a fixed order. Composing P⁰P¹⋯ per point instead (a merge
-/// per point and level) took 0.36 s at 1M points where this takes a fraction of it.
+/// Composing the chain instead, each point's moments added through P⁰ᵢ and the rows of
+/// Q = P¹⋯P^{s−1} it reaches, took 0.16–0.19 s of level 3's 0.30 s at 1M points: a point reaches
+/// about 35 level-3 nodes that way, and 4 through P⁰.
 ///
-/// Four fixed parts of level 0 in parallel, summed in order: the same bits for any thread
-/// count. Complexity O(nnz(Q) · |chain| + N · |P⁰ᵢ| · |Q_j|).
+/// Each push is parallel over fixed ranges of the level's nodes, every node's sum taken over its
+/// children in ascending order: the same bits for any thread count. Complexity
+/// O(Σ_s nnz(P^s)).
 ///
 /// `kn_noise`: how kn is cleaned of noise ([`KnNoise`]); at this first level only the quantile
 /// floor applies.
@@ -257,97 +259,56 @@ pub fn planar_from_fine(
     coarse: usize,
     kn_noise: KnNoise,
 ) -> Planar {
-    const PARTS: usize = 4;
-    let n = fine.len();
-    let q = compose(&chain[1..]);
-    let per = n.div_ceil(PARTS).max(1);
-    let parts: Vec<Vec<Sums>> = (0..PARTS)
-        .into_par_iter()
-        .map(|part| {
-            let mut acc = vec![[0.0f64; 19]; coarse];
-            for i in part * per..((part + 1) * per).min(n) {
-                let m = point_moments(fine, i);
-                let a = fine.area_at(i);
-                let (js, ps) = chain[0].row(i);
-                for (&j, &p_ij) in js.iter().zip(ps) {
-                    match &q {
-                        None => accumulate(&mut acc[j as usize], p_ij * a, &m),
-                        Some(q) => {
-                            let (ks, qs) = q.row(j as usize);
-                            for (&k, &q_jk) in ks.iter().zip(qs) {
-                                accumulate(&mut acc[k as usize], p_ij * q_jk * a, &m);
-                            }
-                        }
-                    }
-                }
-            }
-            acc
-        })
-        .collect();
-    let mut total = vec![[0.0f64; 19]; coarse];
-    for part in parts {
-        for (t, s) in total.iter_mut().zip(part) {
-            for (a, b) in t.iter_mut().zip(s) {
-                *a += b;
-            }
-        }
+    let (first, rest) = chain
+        .split_first()
+        .unwrap_or_else(|| unreachable!("a coarse level has an interpolation"));
+    let width = |s: usize| rest.get(s).map_or(coarse, |p| p.rows());
+    let mut sums = push_sums(first, width(0), |i| {
+        let m = point_moments(fine, i);
+        let a = fine.area_at(i);
+        std::array::from_fn(|x| if x == AREA { a } else { a * m[x] })
+    });
+    for (s, p) in rest.iter().enumerate() {
+        sums = push_sums(p, width(s + 1), |j| sums[j]);
     }
     let floor = match kn_noise {
         KnNoise::Quantile(q) => Floor::Quantile(Some(q)),
         KnNoise::None | KnNoise::Children => Floor::Quantile(None),
     };
-    finish_planar(total, floor, None)
+    finish_planar(sums, floor, None)
 }
 
-/// The product of `chain` (P^1 ⋯ P^{s−1}), row by row (each row merged in a fixed order);
-/// `None` for an empty chain.
-fn compose(chain: &[&SparseRows]) -> Option<SparseRows> {
-    let (first, rest) = chain.split_first()?;
-    let n = first.rows();
-    let chunk = (n / (8 * rayon::current_num_threads().max(1))).max(1 << 10);
-    type Flat = (Vec<usize>, Vec<u32>, Vec<f64>);
-    let parts: Vec<Flat> = (0..n.div_ceil(chunk))
-        .into_par_iter()
-        .map(|c| {
-            let (mut ends, mut cols, mut vals) = (Vec::new(), Vec::new(), Vec::new());
-            let mut row: Vec<(u32, f64)> = Vec::new();
-            let mut next: Vec<(u32, f64)> = Vec::new();
-            for j in c * chunk..((c + 1) * chunk).min(n) {
-                row.clear();
-                let (cs, vs) = first.row(j);
-                row.extend(cs.iter().copied().zip(vs.iter().copied()));
-                for p in rest {
-                    next.clear();
-                    for &(l, w) in &row {
-                        let (cs, vs) = p.row(l as usize);
-                        next.extend(cs.iter().zip(vs).map(|(&c, &v)| (c, w * v)));
-                    }
-                    row.clear();
-                    super::level::merge_sparse_into(&mut next, &mut row);
-                }
-                for &(k, w) in &row {
-                    cols.push(k);
-                    vals.push(w);
-                }
-                ends.push(cols.len());
+/// Σ_i p_ik · term(i) for each of the `coarse` columns k of `p`, over the rows i in ascending
+/// order. Parallel over four fixed ranges of k; each range scans every row and takes the terms
+/// whose columns fall in it (P's rows are short and sorted, and a row's columns are near each
+/// other, so a term is rarely made for two ranges; with 16 ranges the scans took most of the
+/// time).
+fn push_sums(p: &SparseRows, coarse: usize, term: impl Fn(usize) -> Sums + Sync) -> Vec<Sums> {
+    const PARTS: usize = 4;
+    let mut acc = vec![[0.0f64; 19]; coarse];
+    let per = coarse.div_ceil(PARTS).max(1);
+    acc.par_chunks_mut(per).enumerate().for_each(|(part, acc)| {
+        let (lo, hi) = (part * per, part * per + acc.len());
+        for i in 0..p.rows() {
+            let (cs, ps) = p.row(i);
+            // The row's columns are ascending.
+            let (Some(&a), Some(&b)) = (cs.first(), cs.last()) else {
+                continue;
+            };
+            if (b as usize) < lo || a as usize >= hi {
+                continue;
             }
-            (ends, cols, vals)
-        })
-        .collect();
-    let mut offsets = Vec::with_capacity(n + 1);
-    offsets.push(0);
-    let (mut cols, mut vals) = (Vec::new(), Vec::new());
-    for (ends, c, v) in parts {
-        let base = cols.len();
-        offsets.extend(ends.iter().map(|e| base + e));
-        cols.extend_from_slice(&c);
-        vals.extend_from_slice(&v);
-    }
-    Some(SparseRows {
-        offsets,
-        cols,
-        vals,
-    })
+            let t = term(i);
+            for (&k, &p_ik) in cs.iter().zip(ps) {
+                if let Some(sum) = (k as usize).checked_sub(lo).and_then(|k| acc.get_mut(k)) {
+                    for (s, v) in sum.iter_mut().zip(&t) {
+                        *s += p_ik * v;
+                    }
+                }
+            }
+        }
+    });
+    acc
 }
 
 /// The §3.4 moments of the coarse level from `fine`'s own (through P, in fine-node order);
