@@ -296,6 +296,12 @@ fn chunk_products<F: Fn(usize, usize) -> f64>(
             }
             slot_of[i] = a_lens.len() as u32;
             children.push(i as u32);
+            // Only i's parents in the chunk read A_i, and parent k reads the columns l ≥ k: the
+            // smallest such parent (P's rows are sorted) bounds the columns kept.
+            let floor = {
+                let pc = p.row(i).0;
+                pc[pc.partition_point(|&c| (c as usize) < first)] as usize
+            };
             let (s, e) = (w.offsets[i], w.offsets[i + 1]);
             // At most this many distinct columns.
             row.reserve(
@@ -310,14 +316,14 @@ fn chunk_products<F: Fn(usize, usize) -> f64>(
             if wi > 0.0 || ci > 0.0 {
                 let (pc, pv) = p.row(i);
                 let terms = pv.iter().map(|&x| (wi * x, ci * x));
-                scatter(pc, terms, first, pos, row, &mut len);
+                scatter(pc, terms, floor, pos, row, &mut len);
             }
             for x in s..e {
                 let cnt = counts.map_or(1.0, |c| c[x] as f64);
                 let (pc, pv) = p.row(w.cols[x] as usize);
                 let wij = f64::from(w.vals[x]);
                 let terms = pv.iter().map(|&x| (wij * x, cnt * x));
-                scatter(pc, terms, first, pos, row, &mut len);
+                scatter(pc, terms, floor, pos, row, &mut len);
             }
             row.unmark(len, pos);
             a_cols.extend_from_slice(&row.cols[..len]);
