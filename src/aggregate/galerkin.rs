@@ -287,7 +287,7 @@ fn chunk_products<F: Fn(usize, usize) -> f64>(
     } = scratch;
     let p_len = |j: usize| p.offsets[j + 1] - p.offsets[j];
     // Step 1: A_i = Σ_j w̃_ij P_j (W̃ = W plus the internal diagonal) for every child i of the
-    // chunk's rows, keeping only columns l ≥ first: rows k ≥ first need l ≥ k only.
+    // chunk's rows, keeping only the columns that one of them reads (below).
     for k in first..end {
         for &i in pt.row(k).0 {
             let i = i as usize;
@@ -297,7 +297,9 @@ fn chunk_products<F: Fn(usize, usize) -> f64>(
             slot_of[i] = a_lens.len() as u32;
             children.push(i as u32);
             // Only i's parents in the chunk read A_i, and parent k reads the columns l ≥ k: the
-            // smallest such parent (P's rows are sorted) bounds the columns kept.
+            // smallest such parent (P's rows are sorted) bounds the columns kept. With `first`
+            // as the bound, level 1's step 2 at 1M points read 90M terms, 70M with this; storing
+            // A_i split by its parents, so each reads only its own l ≥ k (49M), was slower.
             let floor = {
                 let pc = p.row(i).0;
                 pc[pc.partition_point(|&c| (c as usize) < first)] as usize
