@@ -199,17 +199,30 @@ pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -
                     continue;
                 }
                 let (js, ws) = wc.row(i);
+                // The seed neighbours with a positive coupling, in row order, without a branch per
+                // neighbour (whether one is a seed is unpredictable): each is written to slot
+                // `len`, which advances only for the kept ones. Level 1 at 1M points spent a
+                // third of this function's time on the branchy filter.
                 entries.clear();
-                entries.extend(
-                    js.iter()
-                        .zip(ws)
-                        .map(|(&j, &w)| (j, f64::from(w)))
-                        .filter(|&(j, w)| coarse_of[j as usize] != u32::MAX && w > 0.0)
-                        .map(|(j, w)| (coarse_of[j as usize], w)),
-                );
+                entries.resize(js.len(), (0, 0.0));
+                let mut len = 0;
+                for (&j, &w) in js.iter().zip(ws) {
+                    let c = coarse_of[j as usize];
+                    let w = f64::from(w);
+                    entries[len] = (c, w);
+                    len += (c != u32::MAX && w > 0.0) as usize;
+                }
+                entries.truncate(len);
                 // A non-seed always has a seed neighbour (its coupling to seeds is ≥ θ·degree).
                 let max = entries.iter().map(|e| e.1).fold(0.0f64, f64::max);
-                entries.retain(|e| e.1 >= params.truncate_relative * max);
+                let keep = params.truncate_relative * max;
+                let mut len = 0;
+                for e in 0..entries.len() {
+                    let x = entries[e];
+                    entries[len] = x;
+                    len += (x.1 >= keep) as usize;
+                }
+                entries.truncate(len);
                 let m = params.truncate_max.max(1);
                 if entries.len() > m {
                     // The m largest, ties by coarse index: a total order, so selecting them
@@ -235,12 +248,23 @@ pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -
     offsets.push(0);
     let mut cols = Vec::with_capacity(nnz);
     let mut vals = Vec::with_capacity(nnz);
-    for (c, v, ends) in chunks {
-        let base = cols.len();
-        offsets.extend(ends.iter().map(|e| base + e));
-        cols.extend_from_slice(&c);
-        vals.extend_from_slice(&v);
-    }
+    // The three arrays at once.
+    rayon::join(
+        || {
+            for (c, _, ends) in &chunks {
+                let base = offsets.len() - 1;
+                let base = offsets[base];
+                offsets.extend(ends.iter().map(|e| base + e));
+                debug_assert_eq!(offsets[offsets.len() - 1], base + c.len());
+            }
+        },
+        || {
+            rayon::join(
+                || chunks.iter().for_each(|ch| cols.extend_from_slice(&ch.0)),
+                || chunks.iter().for_each(|ch| vals.extend_from_slice(&ch.1)),
+            )
+        },
+    );
     SparseRows {
         offsets,
         cols,

@@ -10,6 +10,8 @@
 //!  area, m1, m2, centroid area (point count or vertex area) and area-weighted moments
 //! ```
 
+use rayon::prelude::*;
+
 /// A sparse matrix by rows; columns ascending within a row. Values are f64 unless stated (every
 /// level's couplings are f32, see [`Level::coupling`]).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -305,6 +307,8 @@ impl Level {
         if let EntryCounts::Values(v) = &self.count {
             let o = &self.coupling.offsets;
             self.count_cut = (0..self.len())
+                .into_par_iter()
+                .with_min_len(1 << 12)
                 .map(|k| v[o[k]..o[k + 1]].iter().map(|&c| c as f64).sum())
                 .collect();
         }
