@@ -83,12 +83,17 @@ fn claims(n: usize, features: &[Feature], delta2: f64) -> (Vec<u64>, u64) {
 }
 
 /// Dense ids 0.. ordered by decreasing segment size (ties: by the segment's smallest node).
+///
+/// The nodes come in Morton order, so labels run in long stretches: each map is consulted once
+/// per run, not per node (per node, the map lookups were 0.08 s of 1M points' 0.13 s partition).
 pub(crate) fn densify(provisional: Vec<u64>) -> Vec<i32> {
     let mut stats: std::collections::BTreeMap<u64, (usize, usize)> =
         std::collections::BTreeMap::new();
-    for (i, &p) in provisional.iter().enumerate() {
-        let e = stats.entry(p).or_insert((0, i));
-        e.0 += 1;
+    let mut start = 0;
+    for run in provisional.chunk_by(|a, b| a == b) {
+        let e = stats.entry(run[0]).or_insert((0, start));
+        e.0 += run.len();
+        start += run.len();
     }
     let mut ranked: Vec<(u64, usize, usize)> = stats
         .into_iter()
@@ -100,7 +105,12 @@ pub(crate) fn densify(provisional: Vec<u64>) -> Vec<i32> {
         .enumerate()
         .map(|(d, r)| (r.0, d as i32))
         .collect();
-    provisional.into_iter().map(|p| dense[&p]).collect()
+    let mut out = Vec::with_capacity(provisional.len());
+    for run in provisional.chunk_by(|a, b| a == b) {
+        let d = dense[&run[0]];
+        out.extend(std::iter::repeat_n(d, run.len()));
+    }
+    out
 }
 
 /// `label` per fine node: a partition. Features in order of increasing Γᶜ (then id) claim their
@@ -232,9 +242,12 @@ pub fn labels_connected(
     };
     let resolved: std::collections::HashMap<u64, u64> =
         target.keys().map(|&p| (p, resolve(p))).collect();
-    for p in provisional.iter_mut() {
-        if let Some(&t) = resolved.get(p) {
-            *p = t;
+    // Once per run of equal labels (the nodes are in Morton order).
+    if !resolved.is_empty() {
+        for run in provisional.chunk_by_mut(|a, b| a == b) {
+            if let Some(&t) = resolved.get(&run[0]) {
+                run.fill(t);
+            }
         }
     }
     if let Some((normals, snap)) = snap {
