@@ -275,6 +275,9 @@ pub struct Features {
     pub geometry: Geometry,
     /// What was measured.
     pub report: FeaturesReport,
+    /// The normals' angles over the graph, made while they were being oriented, for the
+    /// similarity ([`features_for_segment`]); `None` from [`features`].
+    pub angles: Option<crate::similarity::AngleTable>,
 }
 
 /// Decides the graph kind for `cloud`.
@@ -328,6 +331,26 @@ pub fn morton_order(cloud: &PointCloud) -> Vec<u32> {
 /// O(N k_max log N) for the k-NN search (k_max = max(k, geom_k)), O(N k²) for the union;
 /// memory O(N k) (neighbour lists beyond k are consumed block by block).
 pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Progress) -> Features {
+    features_with(cloud, config, progress, false)
+}
+
+/// [`features`], plus the [`AngleTable`](crate::similarity::AngleTable) that [`segment`]'s
+/// similarity reads, made beside the orientation's sequential part (where the normals are
+/// propagated; `None` otherwise). The same features to the bit.
+pub fn features_for_segment(
+    cloud: &PointCloud,
+    config: &FeaturesConfig,
+    progress: &dyn Progress,
+) -> Features {
+    features_with(cloud, config, progress, true)
+}
+
+fn features_with(
+    cloud: &PointCloud,
+    config: &FeaturesConfig,
+    progress: &dyn Progress,
+    want_angles: bool,
+) -> Features {
     let mut laps = Laps::start();
     let mode = resolve_graph(cloud, config.graph).unwrap_or(GraphMode::Knn);
     let order = morton_order(cloud);
@@ -339,6 +362,7 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
     laps.lap("sort");
     let n = xyz.len();
     let mut scale: Option<ScaleReport> = None;
+    let mut angles = None;
     let (graph, geometry, mesh_diag, median_spacing) = match mode {
         GraphMode::Mesh => {
             let mut rank = vec![u32::MAX; cloud.len()];
@@ -442,7 +466,17 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
                 // where a falloff makes it sparse): issue-4 grid mean ARI 0.865 against 0.853,
                 // mean worst 0.686 against 0.737, held-out 0.940 / 0.779 against 0.902 / 0.646.
                 let spacing = median.unwrap_or(0.0) as f32;
-                geometry::orient::propagate(&xyz, &graph, &mut normals, &mut curvature, spacing);
+                let side = |unoriented: &[Vec3]| {
+                    want_angles.then(|| crate::similarity::angle_table(&graph, unoriented))
+                };
+                (_, angles) = geometry::orient::propagate_beside(
+                    &xyz,
+                    &graph,
+                    &mut normals,
+                    &mut curvature,
+                    spacing,
+                    side,
+                );
                 progress.finish();
                 laps.lap("orient");
             }
@@ -488,6 +522,7 @@ pub fn features(cloud: &PointCloud, config: &FeaturesConfig, progress: &dyn Prog
         graph,
         geometry,
         report,
+        angles,
     }
 }
 
@@ -668,11 +703,15 @@ pub fn segment(
     use crate::aggregate::coarsen::SeedRule;
     use crate::aggregate::{fine_level, Pyramid};
     use crate::extract::{detect, partition, refine};
-    let mut features = features(cloud, &config.features, progress);
+    let mut features = features_for_segment(cloud, &config.features, progress);
     let mut laps = Laps::start();
     progress.start("hierarchy", 1);
-    let weights =
-        crate::similarity::edge_weights(&features.graph, &features.geometry, &config.similarity);
+    let weights = crate::similarity::edge_weights_with(
+        &features.graph,
+        &features.geometry,
+        &config.similarity,
+        features.angles.take(),
+    );
     // Level 0 is the fine graph itself: `Segmentation::features.graph` is left empty.
     let graph = std::mem::take(&mut features.graph);
     let xyz = std::mem::take(&mut features.xyz);

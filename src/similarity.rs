@@ -99,6 +99,46 @@ pub fn convex_threshold(geometry: &Geometry, tolerance: f64) -> f32 {
     -(tolerance as f32) * median
 }
 
+/// The normals' angles over the graph's edges before the normals are oriented: per upper CSR
+/// entry (i, j), j > i, `acos(|c|)` and `acos(−|c|)` with c = n_i·n_j. Orienting only negates
+/// normals, and negating a normal negates its dot products exactly, so once oriented an edge's
+/// angle is one of the two, to the bit: [`edge_weights_with`] then picks it by the sign of the
+/// oriented dot product instead of calling acos.
+///
+/// `segment` makes the table while the orientation's trees grow
+/// ([`propagate_beside`](crate::geometry::orient::propagate_beside)), on the core they leave
+/// idle; at 1M points the acos calls were about a third of the similarity stage.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AngleTable {
+    /// `acos(|c|)` per CSR entry (upper entries only; the others are 0).
+    near: Vec<f32>,
+    /// `acos(−|c|)` per CSR entry (likewise).
+    far: Vec<f32>,
+}
+
+/// Makes the [`AngleTable`] of `graph` for `normals` (any orientation of them).
+///
+/// # Complexity
+/// O(E), parallel over rows.
+pub fn angle_table(graph: &NeighborGraph, normals: &[[f32; 3]]) -> AngleTable {
+    let mut near = vec![0.0f32; graph.targets.len()];
+    let mut far = vec![0.0f32; graph.targets.len()];
+    crate::graph::rows_mut(&mut near, &graph.offsets)
+        .into_par_iter()
+        .zip(crate::graph::rows_mut(&mut far, &graph.offsets))
+        .enumerate()
+        .with_min_len(1 << 12)
+        .for_each(|(i, (wn, wf))| {
+            for ((a, b), &j) in wn.iter_mut().zip(wf.iter_mut()).zip(graph.neighbors(i)) {
+                if j as usize > i {
+                    let c = dot(normals[i], normals[j as usize]).clamp(-1.0, 1.0).abs();
+                    (*a, *b) = (c.acos(), (-c).acos());
+                }
+            }
+        });
+    AngleTable { near, far }
+}
+
 /// Computes ω for every edge of `graph`.
 ///
 /// # Complexity
@@ -109,11 +149,24 @@ pub fn edge_weights(
     geometry: &Geometry,
     params: &SimilarityParams,
 ) -> EdgeWeights {
+    edge_weights_with(graph, geometry, params, None)
+}
+
+/// [`edge_weights`], reading the oriented normals' angles from `table` (made from the same
+/// normals before they were oriented, [`angle_table`]) instead of computing them: the same bits.
+/// Unoriented normals ignore the table.
+pub fn edge_weights_with(
+    graph: &NeighborGraph,
+    geometry: &Geometry,
+    params: &SimilarityParams,
+    table: Option<AngleTable>,
+) -> EdgeWeights {
     let oriented = geometry.oriented;
     let concave_below = convex_threshold(geometry, params.convex_tolerance);
     let convex = |i: usize| !(geometry.curvature[i] < concave_below);
     // (κ_ij, ξ_ij) for entries with j > i; other entries filled from the mirror.
-    let terms = |i: usize, j: usize| -> (f64, f64) {
+    // `angle`: the table's two angles for the edge, when there is a table.
+    let terms = |i: usize, j: usize, angle: Option<(f32, f32)>| -> (f64, f64) {
         let k = (kappa(geometry, i) - kappa(geometry, j)).abs();
         let (ni, nj) = (geometry.normals[i], geometry.normals[j]);
         if ni[0].is_nan() || nj[0].is_nan() {
@@ -121,7 +174,18 @@ pub fn edge_weights(
         }
         let (same, theta) = if oriented {
             let c = dot(ni, nj).clamp(-1.0, 1.0);
-            (convex(i) == convex(j), c.acos())
+            let theta = match angle {
+                // acos(±0) are the same bits, so the sign bit decides.
+                Some((near, far)) => {
+                    if c.is_sign_negative() {
+                        far
+                    } else {
+                        near
+                    }
+                }
+                None => c.acos(),
+            };
+            (convex(i) == convex(j), theta)
         } else {
             edge_convexity(ni, geometry.curvature[i], nj, geometry.curvature[j])
         };
@@ -138,8 +202,17 @@ pub fn edge_weights(
     // upper entries into ω; pass 3 mirrors them into the lower entries (found by binary search
     // in the sorted row j), so ω is bitwise symmetric. Evaluating every directed entry instead
     // took 0.40 s for 1M points; this takes 0.28 s.
-    let mut omega = vec![0.0f32; graph.targets.len()];
-    let mut xi = vec![0.0f32; graph.targets.len()];
+    // With a table, its two arrays become `omega` and `xi`: each upper entry reads its angles
+    // before its terms overwrite them.
+    let table = table.filter(|t| oriented && t.near.len() == graph.targets.len());
+    let with_table = table.is_some();
+    let (mut omega, mut xi) = match table {
+        Some(t) => (t.near, t.far),
+        None => (
+            vec![0.0f32; graph.targets.len()],
+            vec![0.0f32; graph.targets.len()],
+        ),
+    };
     let partial: Vec<(f64, f64, usize)> = crate::graph::rows_mut(&mut omega, &graph.offsets)
         .into_par_iter()
         .zip(crate::graph::rows_mut(&mut xi, &graph.offsets))
@@ -149,7 +222,7 @@ pub fn edge_weights(
             let mut acc = (0.0f64, 0.0f64, 0usize);
             for ((k, x), &j) in wk.iter_mut().zip(wx.iter_mut()).zip(graph.neighbors(i)) {
                 if j as usize > i {
-                    let t = terms(i, j as usize);
+                    let t = terms(i, j as usize, with_table.then_some((*k, *x)));
                     acc.0 += t.0;
                     acc.1 += t.1;
                     acc.2 += 1;

@@ -306,12 +306,49 @@ pub fn propagate(
     curvature: &mut [f32],
     spacing: f32,
 ) -> usize {
+    propagate_beside(xyz, graph, normals, curvature, spacing, |_| ()).0
+}
+
+/// [`propagate`], running `beside` on the normals as they were before (unoriented) while the
+/// trees grow: the trees are sequential, so `beside` fills the core they leave idle. (Run beside
+/// the whole orientation, a side job slowed the parallel anchor votes by as much as it saved.)
+/// Returns the points flipped and what `beside` returned.
+pub fn propagate_beside<R: Send>(
+    xyz: &[Vec3],
+    graph: &NeighborGraph,
+    normals: &mut [Vec3],
+    curvature: &mut [f32],
+    spacing: f32,
+    beside: impl FnOnce(&[Vec3]) -> R + Send,
+) -> (usize, R) {
     let n = xyz.len();
     let anchor = if spacing > 0.0 {
         anchors(graph, normals, &exterior_votes(xyz, normals, spacing))
     } else {
         vec![0; n]
     };
+    let (flip, side) = {
+        let normals: &[Vec3] = normals;
+        rayon::join(
+            || tree_flips(xyz, graph, normals, &anchor),
+            || beside(normals),
+        )
+    };
+    let mut flipped = 0;
+    for (i, &f) in flip.iter().enumerate() {
+        if f {
+            normals[i] = [-normals[i][0], -normals[i][1], -normals[i][2]];
+            curvature[i] = -curvature[i];
+            flipped += 1;
+        }
+    }
+    (flipped, side)
+}
+
+/// Which normals [`propagate`] flips: the trees grown from the anchors, then each free region
+/// and component on its own (sequential).
+fn tree_flips(xyz: &[Vec3], graph: &NeighborGraph, normals: &[Vec3], anchor: &[i8]) -> Vec<bool> {
+    let n = xyz.len();
     let defined = |i: usize| !normals[i][0].is_nan();
     // The points that are no anchor, in connected regions: a small region beside anchors (a
     // crease band, a spot of unsure votes) takes its orientation from them; a large one, or
@@ -451,15 +488,7 @@ pub fn propagate(
             }
         }
     }
-    let mut flipped = 0;
-    for (i, &f) in flip.iter().enumerate() {
-        if f {
-            normals[i] = [-normals[i][0], -normals[i][1], -normals[i][2]];
-            curvature[i] = -curvature[i];
-            flipped += 1;
-        }
-    }
-    flipped
+    flip
 }
 
 #[cfg(test)]
