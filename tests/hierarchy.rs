@@ -227,6 +227,54 @@ fn pyramid(n: usize, rescale: Rescale, degree_cap: f64) -> (Pyramid, hagg::pipel
     (Pyramid::build_from(fine, &config), f)
 }
 
+#[test]
+fn the_angle_table_made_beside_the_orientation_gives_the_same_weights() {
+    // `segment` computes the normals' angles while the orientation runs, from the normals
+    // before it, and picks each edge's by the sign of the oriented dot product: the same ω to
+    // the bit as computing acos on the oriented normals, and the same features.
+    let scene = synthetic::scene(&synthetic::snowman(), 20_000, 0.001, 5);
+    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let config = FeaturesConfig::default();
+    let plain = features(&cloud, &config, &NoProgress);
+    let mut with = hagg::pipeline::features_for_segment(&cloud, &config, &NoProgress);
+    assert!(plain.angles.is_none());
+    assert_eq!(plain.geometry.normals, with.geometry.normals);
+    assert_eq!(plain.geometry.curvature, with.geometry.curvature);
+    assert_eq!(plain.graph.targets, with.graph.targets);
+    // Both of the table's angles are read: some oriented neighbours disagree (where the spheres
+    // touch, their normals face each other).
+    let n = &plain.geometry.normals;
+    let against = (0..n.len())
+        .flat_map(|i| {
+            plain
+                .graph
+                .neighbors(i)
+                .iter()
+                .map(move |&j| (i, j as usize))
+        })
+        .filter(|&(i, j)| j > i && (0..3).map(|a| n[i][a] * n[j][a]).sum::<f32>() < 0.0)
+        .count();
+    assert!(against > 0);
+    let before: Vec<[f32; 3]> = n.iter().map(|v| [-v[0], -v[1], -v[2]]).collect();
+    let params = Default::default();
+    let direct = hagg::similarity::edge_weights(&plain.graph, &plain.geometry, &params);
+    let table = with
+        .angles
+        .take()
+        .expect("propagated normals come with a table");
+    let read =
+        hagg::similarity::edge_weights_with(&with.graph, &with.geometry, &params, Some(table));
+    let bits = |w: &[f32]| w.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&direct.omega), bits(&read.omega));
+    assert_eq!(direct.mean_kappa.to_bits(), read.mean_kappa.to_bits());
+    assert_eq!(direct.mean_xi.to_bits(), read.mean_xi.to_bits());
+    // A table made from every normal negated is the same table.
+    let flipped = hagg::similarity::angle_table(&plain.graph, &before);
+    let again =
+        hagg::similarity::edge_weights_with(&plain.graph, &plain.geometry, &params, Some(flipped));
+    assert_eq!(bits(&direct.omega), bits(&again.omega));
+}
+
 /// Row `k` of a level's couplings as `(column, value)` pairs in f64.
 fn row_f64(w: &SparseRows<f32>, k: usize) -> Vec<(u32, f64)> {
     let (c, v) = w.row(k);
