@@ -64,8 +64,9 @@ struct Scratch {
     children: Vec<u32>,
     /// The row being accumulated (an A row, or row k of PᵀA).
     row: RowBuf,
-    /// The row's entries in column order.
-    order: Vec<u32>,
+    /// The row's entries in column order, as (column << 32 | entry): sorting the keys
+    /// themselves, not entries by a key looked up in the row.
+    order: Vec<u64>,
 }
 
 impl Scratch {
@@ -357,11 +358,16 @@ fn chunk_products<F: Fn(usize, usize) -> f64>(
         }
         row.unmark(len, pos);
         order.clear();
-        order.extend(0..len as u32);
-        order.sort_unstable_by_key(|&e| row.cols[e as usize]);
+        order.extend(
+            row.cols[..len]
+                .iter()
+                .enumerate()
+                .map(|(e, &l)| (u64::from(l) << 32) | e as u64),
+        );
+        order.sort_unstable();
         let (mut diag_w, mut diag_c) = (0.0, 0.0);
-        for &e in order.iter() {
-            let e = e as usize;
+        for &key in order.iter() {
+            let e = (key & u64::from(u32::MAX)) as usize;
             let (l, sw, sc) = (row.cols[e], row.w[e], row.c[e]);
             if l as usize == k {
                 diag_w = sw;
