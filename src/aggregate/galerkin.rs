@@ -145,27 +145,16 @@ pub fn galerkin<F: Fn(usize, usize) -> f64 + Sync>(
                 let rows = (c * chunk, ((c + 1) * chunk).min(coarse));
                 chunk_products(level, p, &pt, rows, phi, scratch, out);
             });
-        // Appended in chunk order: one buffer, grown by doubling (mremap for large blocks); the
-        // three entry arrays at once (sequentially, level 1's appends took 0.11 s of 1M points).
-        let done = &outs[..count];
-        let base = up.cols.len();
-        let mut at = base;
-        for ch in done {
-            up.lens.extend(ch.lens.iter().map(|l| at + l));
-            at += ch.cols.len();
+        // Appended in chunk order: one buffer, grown by doubling (mremap for large blocks).
+        for ch in &outs[..count] {
+            let base = up.cols.len();
+            up.lens.extend(ch.lens.iter().map(|l| base + l));
+            up.cols.extend_from_slice(&ch.cols);
+            up.w.extend_from_slice(&ch.w);
+            up.c.extend_from_slice(&ch.c);
             up.diag_w.extend_from_slice(&ch.diag_w);
             up.diag_c.extend_from_slice(&ch.diag_c);
         }
-        let (cols, w, c) = (&mut up.cols, &mut up.w, &mut up.c);
-        rayon::join(
-            || done.iter().for_each(|ch| cols.extend_from_slice(&ch.cols)),
-            || {
-                rayon::join(
-                    || done.iter().for_each(|ch| w.extend_from_slice(&ch.w)),
-                    || done.iter().for_each(|ch| c.extend_from_slice(&ch.c)),
-                )
-            },
-        );
     }
     drop(pool);
     drop(outs);
@@ -396,12 +385,9 @@ fn chunk_products<F: Fn(usize, usize) -> f64>(
 /// becomes the mirrored entries (l, k), l < k, in ascending l, then its own upper entries. Both
 /// triangles hold the same bits, so the result is symmetric exactly.
 ///
-/// Each of the three entry arrays grows to twice its length and its upper rows move right, last
-/// row first (each row's destination starts at or after its source, so nothing unread is
-/// overwritten); the lower parts are then filled from the upper rows. The arrays are expanded
-/// at once, the couplings and counts in place reading the upper columns, the columns themselves
-/// out of place (8 bytes an entry more at the peak than all three in place): sequentially,
-/// level 1 of 1M points took 0.13 s. O(nnz).
+/// The buffers grow to twice their length and the upper rows move right, last row first (each
+/// row's destination starts at or after its source, so nothing unread is overwritten); the
+/// lower parts are then filled from the moved upper rows. Sequential, O(nnz).
 fn expand_symmetric(n: usize, up: ChunkRows) -> CoarseGraph {
     let m = up.cols.len();
     let mut lower_len = vec![0usize; n];
@@ -418,23 +404,40 @@ fn expand_symmetric(n: usize, up: ChunkRows) -> CoarseGraph {
     drop(lower_len);
     debug_assert_eq!(offsets[n], 2 * m);
     let ChunkRows {
-        cols: upper_cols,
+        mut cols,
         mut w,
         mut c,
         lens,
         diag_w,
         diag_c,
     } = up;
-    let layout = Layout {
-        offsets: &offsets,
-        lens: &lens,
-        upper_cols: &upper_cols,
-    };
-    let ((), (cols, ())) = rayon::join(
-        || layout.expand_in_place(&mut w),
-        || rayon::join(|| layout.expand_cols(), || layout.expand_in_place(&mut c)),
-    );
-    drop(upper_cols);
+    cols.reserve_exact(m);
+    w.reserve_exact(m);
+    c.reserve_exact(m);
+    cols.resize(2 * m, 0);
+    w.resize(2 * m, 0.0);
+    c.resize(2 * m, 0.0);
+    let start = |k: usize| if k == 0 { 0 } else { lens[k - 1] };
+    for k in (0..n).rev() {
+        let (s, e) = (start(k), lens[k]);
+        let dst = offsets[k + 1] - (e - s);
+        cols.copy_within(s..e, dst);
+        w.copy_within(s..e, dst);
+        c.copy_within(s..e, dst);
+    }
+    // Lower parts: scanning rows k ascending fills each row l's lower part in ascending k.
+    let mut fill: Vec<usize> = offsets[..n].to_vec();
+    for k in 0..n {
+        let upper = offsets[k + 1] - (lens[k] - start(k));
+        for e in upper..offsets[k + 1] {
+            let l = cols[e] as usize;
+            let at = fill[l];
+            cols[at] = k as u32;
+            w[at] = w[e];
+            c[at] = c[e];
+            fill[l] += 1;
+        }
+    }
     CoarseGraph {
         coupling: SparseRows {
             offsets,
@@ -444,67 +447,5 @@ fn expand_symmetric(n: usize, up: ChunkRows) -> CoarseGraph {
         count: c,
         internal: diag_w,
         count_internal: diag_c,
-    }
-}
-
-/// Where [`expand_symmetric`] puts each upper row and its mirror.
-struct Layout<'a> {
-    /// The full rows' offsets.
-    offsets: &'a [usize],
-    /// Running upper entry counts, as [`ChunkRows::lens`].
-    lens: &'a [usize],
-    /// The upper rows' columns.
-    upper_cols: &'a [u32],
-}
-
-impl Layout<'_> {
-    fn start(&self, k: usize) -> usize {
-        if k == 0 {
-            0
-        } else {
-            self.lens[k - 1]
-        }
-    }
-
-    /// The full rows' columns: each upper row's at the end of its full row, and in row l's
-    /// lower part the rows k < l whose upper part names l, ascending.
-    fn expand_cols(&self) -> Vec<u32> {
-        let n = self.lens.len();
-        let mut cols = vec![0u32; self.offsets[n]];
-        let mut fill: Vec<usize> = self.offsets[..n].to_vec();
-        for k in 0..n {
-            let upper = &self.upper_cols[self.start(k)..self.lens[k]];
-            cols[self.offsets[k + 1] - upper.len()..self.offsets[k + 1]].copy_from_slice(upper);
-            for &l in upper {
-                let l = l as usize;
-                cols[fill[l]] = k as u32;
-                fill[l] += 1;
-            }
-        }
-        cols
-    }
-
-    /// Turns `v`, one value per upper entry, into one per full entry: each upper row moved to
-    /// the end of its full row, each mirrored entry a copy of its upper twin.
-    fn expand_in_place<T: Copy + Default>(&self, v: &mut Vec<T>) {
-        let n = self.lens.len();
-        let m = v.len();
-        v.reserve_exact(m);
-        v.resize(2 * m, T::default());
-        for k in (0..n).rev() {
-            let (s, e) = (self.start(k), self.lens[k]);
-            v.copy_within(s..e, self.offsets[k + 1] - (e - s));
-        }
-        // Scanning rows k ascending fills each row l's lower part in ascending k.
-        let mut fill: Vec<usize> = self.offsets[..n].to_vec();
-        for k in 0..n {
-            let (s, e) = (self.start(k), self.lens[k]);
-            let upper = self.offsets[k + 1] - (e - s);
-            for (x, &l) in (upper..self.offsets[k + 1]).zip(&self.upper_cols[s..e]) {
-                let l = l as usize;
-                v[fill[l]] = v[x];
-                fill[l] += 1;
-            }
-        }
     }
 }
