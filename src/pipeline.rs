@@ -466,8 +466,9 @@ fn features_with(
                 // where a falloff makes it sparse): issue-4 grid mean ARI 0.865 against 0.853,
                 // mean worst 0.686 against 0.737, held-out 0.940 / 0.779 against 0.902 / 0.646.
                 let spacing = median.unwrap_or(0.0) as f32;
-                let side = |unoriented: &[Vec3]| {
-                    want_angles.then(|| crate::similarity::angle_table(&graph, unoriented))
+                let side = |unoriented: &[Vec3], curvature: &[f32]| {
+                    want_angles
+                        .then(|| crate::similarity::angle_table(&graph, unoriented, curvature))
                 };
                 (_, angles) = geometry::orient::propagate_beside(
                     &xyz,

@@ -82,21 +82,33 @@ pub const CONVEX_TOLERANCE: f64 = 2.0;
 /// |curvature| for oriented point sets, 0 (the paper's sign test) for meshes and unoriented
 /// normals.
 pub fn convex_threshold(geometry: &Geometry, tolerance: f64) -> f32 {
+    convex_threshold_with(geometry, tolerance, None)
+}
+
+/// [`convex_threshold`] with the median |curvature| already known (`median`, from
+/// [`median_abs`], which orienting does not change).
+fn convex_threshold_with(geometry: &Geometry, tolerance: f64, median: Option<f32>) -> f32 {
     if !geometry.oriented || geometry.area.is_some() || tolerance <= 0.0 {
         return 0.0;
     }
-    let mut h: Vec<f32> = geometry
-        .curvature
+    match median.or_else(|| median_abs(&geometry.curvature)) {
+        Some(median) => -(tolerance as f32) * median,
+        None => 0.0,
+    }
+}
+
+/// The median of the finite |c| (the upper one of an even count); `None` if there is none.
+fn median_abs(curvature: &[f32]) -> Option<f32> {
+    let mut h: Vec<f32> = curvature
         .iter()
         .map(|c| c.abs())
         .filter(|c| c.is_finite())
         .collect();
     if h.is_empty() {
-        return 0.0;
+        return None;
     }
     let m = h.len() / 2;
-    let median = *h.select_nth_unstable_by(m, f32::total_cmp).1;
-    -(tolerance as f32) * median
+    Some(*h.select_nth_unstable_by(m, f32::total_cmp).1)
 }
 
 /// The normals' angles over the graph's edges before the normals are oriented: per upper CSR
@@ -114,13 +126,15 @@ pub struct AngleTable {
     near: Vec<f32>,
     /// `acos(−|c|)` per CSR entry (likewise).
     far: Vec<f32>,
+    /// The median |curvature| that [`convex_threshold`] reads (orienting only flips signs).
+    median_abs_curvature: Option<f32>,
 }
 
-/// Makes the [`AngleTable`] of `graph` for `normals` (any orientation of them).
+/// Makes the [`AngleTable`] of `graph` for `normals` and `curvature` (any orientation of them).
 ///
 /// # Complexity
-/// O(E), parallel over rows.
-pub fn angle_table(graph: &NeighborGraph, normals: &[[f32; 3]]) -> AngleTable {
+/// O(E), parallel over rows; the median O(N).
+pub fn angle_table(graph: &NeighborGraph, normals: &[[f32; 3]], curvature: &[f32]) -> AngleTable {
     let mut near = vec![0.0f32; graph.targets.len()];
     let mut far = vec![0.0f32; graph.targets.len()];
     crate::graph::rows_mut(&mut near, &graph.offsets)
@@ -136,7 +150,11 @@ pub fn angle_table(graph: &NeighborGraph, normals: &[[f32; 3]]) -> AngleTable {
                 }
             }
         });
-    AngleTable { near, far }
+    AngleTable {
+        near,
+        far,
+        median_abs_curvature: median_abs(curvature),
+    }
 }
 
 /// Computes ω for every edge of `graph`.
@@ -162,7 +180,9 @@ pub fn edge_weights_with(
     table: Option<AngleTable>,
 ) -> EdgeWeights {
     let oriented = geometry.oriented;
-    let concave_below = convex_threshold(geometry, params.convex_tolerance);
+    let table = table.filter(|t| oriented && t.near.len() == graph.targets.len());
+    let median = table.as_ref().and_then(|t| t.median_abs_curvature);
+    let concave_below = convex_threshold_with(geometry, params.convex_tolerance, median);
     let convex = |i: usize| !(geometry.curvature[i] < concave_below);
     // (κ_ij, ξ_ij) for entries with j > i; other entries filled from the mirror.
     // `angle`: the table's two angles for the edge, when there is a table.
@@ -204,7 +224,6 @@ pub fn edge_weights_with(
     // took 0.40 s for 1M points; this takes 0.28 s.
     // With a table, its two arrays become `omega` and `xi`: each upper entry reads its angles
     // before its terms overwrite them.
-    let table = table.filter(|t| oriented && t.near.len() == graph.targets.len());
     let with_table = table.is_some();
     let (mut omega, mut xi) = match table {
         Some(t) => (t.near, t.far),
@@ -259,35 +278,29 @@ pub fn edge_weights_with(
                 }
             }
         });
-    // Lower entries: ω_ij = ω_ji, staged in `xi` (free now), then copied.
+    // The full rows in `xi` (free now): each lower entry ω_ij = ω_ji, found by binary search in
+    // the sorted row j, each upper entry its own; `xi` then is ω. (Staging the lower entries and
+    // copying them back into `omega` took a second pass over the rows.)
     crate::graph::rows_mut(&mut xi, &graph.offsets)
         .into_par_iter()
         .enumerate()
         .with_min_len(1 << 12)
         .for_each(|(i, wx)| {
-            for (x, &j) in wx.iter_mut().zip(graph.neighbors(i)) {
-                if (j as usize) < i {
+            let own = &omega[graph.offsets[i]..graph.offsets[i + 1]];
+            for ((x, &j), &w) in wx.iter_mut().zip(graph.neighbors(i)).zip(own) {
+                *x = if (j as usize) < i {
                     let row = graph.neighbors(j as usize);
                     let at = row
                         .binary_search(&(i as u32))
                         .unwrap_or_else(|_| unreachable!("the graph is symmetric"));
-                    *x = omega[graph.offsets[j as usize] + at];
-                }
+                    omega[graph.offsets[j as usize] + at]
+                } else {
+                    w
+                };
             }
         });
-    crate::graph::rows_mut(&mut omega, &graph.offsets)
-        .into_par_iter()
-        .zip(crate::graph::rows_mut(&mut xi, &graph.offsets))
-        .enumerate()
-        .with_min_len(1 << 12)
-        .for_each(|(i, (wk, wx))| {
-            for ((k, &x), &j) in wk.iter_mut().zip(wx.iter()).zip(graph.neighbors(i)) {
-                if (j as usize) < i {
-                    *k = x;
-                }
-            }
-        });
-    drop(xi);
+    drop(omega);
+    let omega = xi;
     EdgeWeights {
         omega,
         mean_kappa,

@@ -269,7 +269,8 @@ fn the_angle_table_made_beside_the_orientation_gives_the_same_weights() {
     assert_eq!(direct.mean_kappa.to_bits(), read.mean_kappa.to_bits());
     assert_eq!(direct.mean_xi.to_bits(), read.mean_xi.to_bits());
     // A table made from every normal negated is the same table.
-    let flipped = hagg::similarity::angle_table(&plain.graph, &before);
+    let negated: Vec<f32> = plain.geometry.curvature.iter().map(|c| -c).collect();
+    let flipped = hagg::similarity::angle_table(&plain.graph, &before, &negated);
     let again =
         hagg::similarity::edge_weights_with(&plain.graph, &plain.geometry, &params, Some(flipped));
     assert_eq!(bits(&direct.omega), bits(&again.omega));

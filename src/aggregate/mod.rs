@@ -99,6 +99,7 @@ pub fn fine_level(
         None => Vec::new(),
     };
     let f: Vec<f64> = (0..n)
+        .into_par_iter()
         .map(|i| kappa(geometry, i) / weights.mean_kappa)
         .collect();
     Level {

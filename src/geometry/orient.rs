@@ -306,11 +306,11 @@ pub fn propagate(
     curvature: &mut [f32],
     spacing: f32,
 ) -> usize {
-    propagate_beside(xyz, graph, normals, curvature, spacing, |_| ()).0
+    propagate_beside(xyz, graph, normals, curvature, spacing, |_, _| ()).0
 }
 
-/// [`propagate`], running `beside` on the normals as they were before (unoriented) while the
-/// trees grow: the trees are sequential, so `beside` fills the core they leave idle. (Run beside
+/// [`propagate`], running `beside` on the normals and curvatures as they were before
+/// (unoriented) while the trees grow: the trees are sequential, so `beside` fills the core they leave idle. (Run beside
 /// the whole orientation, a side job slowed the parallel anchor votes by as much as it saved.)
 /// Returns the points flipped and what `beside` returned.
 pub fn propagate_beside<R: Send>(
@@ -319,7 +319,7 @@ pub fn propagate_beside<R: Send>(
     normals: &mut [Vec3],
     curvature: &mut [f32],
     spacing: f32,
-    beside: impl FnOnce(&[Vec3]) -> R + Send,
+    beside: impl FnOnce(&[Vec3], &[f32]) -> R + Send,
 ) -> (usize, R) {
     let n = xyz.len();
     let anchor = if spacing > 0.0 {
@@ -328,10 +328,10 @@ pub fn propagate_beside<R: Send>(
         vec![0; n]
     };
     let (flip, side) = {
-        let normals: &[Vec3] = normals;
+        let (normals, curvature): (&[Vec3], &[f32]) = (normals, curvature);
         rayon::join(
             || tree_flips(xyz, graph, normals, &anchor),
-            || beside(normals),
+            || beside(normals, curvature),
         )
     };
     let mut flipped = 0;
