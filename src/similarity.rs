@@ -119,7 +119,8 @@ fn median_abs(curvature: &[f32]) -> Option<f32> {
 ///
 /// `segment` makes the table while the orientation's trees grow
 /// ([`propagate_beside`](crate::geometry::orient::propagate_beside)), on the core they leave
-/// idle; at 1M points the acos calls were about a third of the similarity stage.
+/// idle: at 1M points the similarity stage went 0.28–0.31 → 0.23–0.26 s and `segment` 4.62 →
+/// 4.51 s (medians of 5 alternated runs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct AngleTable {
     /// `acos(|c|)` per CSR entry (upper entries only; the others are 0).
@@ -195,7 +196,8 @@ pub fn edge_weights_with(
         let (same, theta) = if oriented {
             let c = dot(ni, nj).clamp(-1.0, 1.0);
             let theta = match angle {
-                // acos(±0) are the same bits, so the sign bit decides.
+                // c is ±|c| of the table's edge exactly, so its sign bit says which of the
+                // two acos(c) is (−0 included).
                 Some((near, far)) => {
                     if c.is_sign_negative() {
                         far
@@ -219,9 +221,9 @@ pub fn edge_weights_with(
     // Pass 1: means over undirected edges (the entries with j > i), in a fixed order.
     // Each undirected edge is evaluated once, from its upper entry (j > i): pass 1 keeps its two
     // terms (κ in `omega`, ξ in `xi`, f32) and sums them in f64 for the means; pass 2 turns the
-    // upper entries into ω; pass 3 mirrors them into the lower entries (found by binary search
-    // in the sorted row j), so ω is bitwise symmetric. Evaluating every directed entry instead
-    // took 0.40 s for 1M points; this takes 0.28 s.
+    // upper entries into ω; pass 3 writes the full rows into `xi`, the lower entries mirrored
+    // (found by binary search in the sorted row j), so ω is bitwise symmetric. Evaluating every
+    // directed entry instead took 0.40 s for 1M points; this took 0.28 s.
     // With a table, its two arrays become `omega` and `xi`: each upper entry reads its angles
     // before its terms overwrite them.
     let with_table = table.is_some();

@@ -201,8 +201,9 @@ pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -
                 let (js, ws) = wc.row(i);
                 // The seed neighbours with a positive coupling, in row order, without a branch per
                 // neighbour (whether one is a seed is unpredictable): each is written to slot
-                // `len`, which advances only for the kept ones. Level 1 at 1M points spent a
-                // third of this function's time on the branchy filter.
+                // `len`, which advances only for the kept ones. The branchy filter was a fifth of
+                // this function's samples at 1M points; level 2's interpolation went 0.07–0.08 →
+                // 0.04–0.06 s.
                 entries.clear();
                 entries.resize(js.len(), (0, 0.0));
                 let mut len = 0;
@@ -248,23 +249,12 @@ pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -
     offsets.push(0);
     let mut cols = Vec::with_capacity(nnz);
     let mut vals = Vec::with_capacity(nnz);
-    // The three arrays at once.
-    rayon::join(
-        || {
-            for (c, _, ends) in &chunks {
-                let base = offsets.len() - 1;
-                let base = offsets[base];
-                offsets.extend(ends.iter().map(|e| base + e));
-                debug_assert_eq!(offsets[offsets.len() - 1], base + c.len());
-            }
-        },
-        || {
-            rayon::join(
-                || chunks.iter().for_each(|ch| cols.extend_from_slice(&ch.0)),
-                || chunks.iter().for_each(|ch| vals.extend_from_slice(&ch.1)),
-            )
-        },
-    );
+    for (c, v, ends) in chunks {
+        let base = cols.len();
+        offsets.extend(ends.iter().map(|e| base + e));
+        cols.extend_from_slice(&c);
+        vals.extend_from_slice(&v);
+    }
     SparseRows {
         offsets,
         cols,

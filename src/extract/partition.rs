@@ -85,7 +85,7 @@ fn claims(n: usize, features: &[Feature], delta2: f64) -> (Vec<u64>, u64) {
 /// Dense ids 0.. ordered by decreasing segment size (ties: by the segment's smallest node).
 ///
 /// The nodes come in Morton order, so labels run in long stretches: each map is consulted once
-/// per run, not per node (per node, the map lookups were 0.08 s of 1M points' 0.13 s partition).
+/// per run, not per node (the partition stage at 1M points 0.13 → 0.11 s).
 pub(crate) fn densify(provisional: Vec<u64>) -> Vec<i32> {
     let mut stats: std::collections::BTreeMap<u64, (usize, usize)> =
         std::collections::BTreeMap::new();

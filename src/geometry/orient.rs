@@ -310,9 +310,9 @@ pub fn propagate(
 }
 
 /// [`propagate`], running `beside` on the normals and curvatures as they were before
-/// (unoriented) while the trees grow: the trees are sequential, so `beside` fills the core they leave idle. (Run beside
-/// the whole orientation, a side job slowed the parallel anchor votes by as much as it saved.)
-/// Returns the points flipped and what `beside` returned.
+/// (unoriented) while the trees grow: the trees are sequential, so `beside` fills the core they
+/// leave idle. (Run beside the whole orientation, a side job slowed the parallel anchor votes by
+/// as much as it saved.) Returns the points flipped and what `beside` returned.
 pub fn propagate_beside<R: Send>(
     xyz: &[Vec3],
     graph: &NeighborGraph,
