@@ -244,8 +244,8 @@ pub const CHILDREN_MIN_GROWTH: f64 = 0.1;
 /// the large levels below the first factor that reads the moments need not carry them.
 ///
 /// Composing the chain instead, each point's moments added through P⁰ᵢ and the rows of
-/// Q = P¹⋯P^{s−1} it reaches, took 0.16–0.19 s of level 3's 0.30 s at 1M points: a point reaches
-/// about 35 level-3 nodes that way, and 4 through P⁰.
+/// Q = P¹⋯P^{s−1} it reaches, took 0.16–0.19 s of level 3's 0.30 s at 1M points: P⁰, P¹ and P²
+/// have 4.2, 4.2 and 2.9 entries a row there, so up to ~50 terms a point against 4.2 now.
 ///
 /// Each push is parallel over fixed ranges of the level's nodes, every node's sum taken over its
 /// children in ascending order: the same bits for any thread count. Complexity
