@@ -111,6 +111,81 @@ fn median_abs(curvature: &[f32]) -> Option<f32> {
     Some(*h.select_nth_unstable_by(m, f32::total_cmp).1)
 }
 
+/// Writes the full rows of a symmetric matrix into `full` from its upper entries in `upper`
+/// (the entries (i, j), j ≥ i, of `graph`'s rows; the others are not read): each upper entry
+/// copied, each lower entry (j, i) the copy of its mirror (i, j).
+///
+/// In `parts` ranges of rows, in parallel: a range scans its own rows' upper entries and writes
+/// their mirrors that land in its own rows, in ascending source row, after the row's entries
+/// from earlier ranges (so the place of each is a running count, not a search); the mirrors
+/// that cross into a later range (few: the nodes are in Morton order) are placed afterwards by
+/// binary search in the sorted row. Finding every mirror by binary search took 0.06–0.09 s at
+/// 1M points.
+fn mirror_rows(graph: &NeighborGraph, upper: &[f32], full: &mut [f32], parts: usize) {
+    let n = graph.len();
+    let offsets = &graph.offsets;
+    let m = graph.targets.len();
+    let parts = parts.clamp(1, n.max(1));
+    let bounds: Vec<usize> = (0..=parts)
+        .map(|p| match p {
+            0 => 0,
+            p if p == parts => n,
+            p => offsets.partition_point(|&o| o < m * p / parts).min(n),
+        })
+        .collect();
+    let mut slices = Vec::with_capacity(parts);
+    let mut rest = &mut *full;
+    for p in 0..parts {
+        let len = offsets[bounds[p + 1]] - offsets[bounds[p]];
+        let (head, tail) = std::mem::take(&mut rest).split_at_mut(len);
+        slices.push((p, head));
+        rest = tail;
+    }
+    let crossing: Vec<Vec<(usize, u32, u32)>> = slices
+        .into_par_iter()
+        .map(|(p, out)| {
+            let (lo, hi) = (bounds[p], bounds[p + 1]);
+            let base = offsets[lo];
+            // Row i's next own lower entry: after its neighbours below `lo`.
+            let mut fill: Vec<usize> = (lo..hi)
+                .map(|i| {
+                    let row = graph.neighbors(i);
+                    offsets[i] - base + row.partition_point(|&t| (t as usize) < lo)
+                })
+                .collect();
+            let mut crossing = Vec::new();
+            for j in lo..hi {
+                let row = graph.neighbors(j);
+                for (e, &i) in (offsets[j]..offsets[j + 1]).zip(row) {
+                    let i = i as usize;
+                    if i < j {
+                        continue;
+                    }
+                    out[e - base] = upper[e];
+                    if i == j {
+                        continue;
+                    }
+                    if i < hi {
+                        let at = &mut fill[i - lo];
+                        out[*at] = upper[e];
+                        *at += 1;
+                    } else {
+                        crossing.push((e, i as u32, j as u32));
+                    }
+                }
+            }
+            crossing
+        })
+        .collect();
+    for &(e, i, j) in crossing.iter().flatten() {
+        let at = graph
+            .neighbors(i as usize)
+            .binary_search(&j)
+            .unwrap_or_else(|_| unreachable!("the graph is symmetric"));
+        full[offsets[i as usize] + at] = upper[e];
+    }
+}
+
 /// The normals' angles over the graph's edges before the normals are oriented: per upper CSR
 /// entry (i, j), j > i, `acos(|c|)` and `acos(−|c|)` with c = n_i·n_j. Orienting only negates
 /// normals, and negating a normal negates its dot products exactly, so once oriented an edge's
@@ -280,32 +355,87 @@ pub fn edge_weights_with(
                 }
             }
         });
-    // The full rows in `xi` (free now): each lower entry ω_ij = ω_ji, found by binary search in
-    // the sorted row j, each upper entry its own; `xi` then is ω. (Staging the lower entries and
-    // copying them back into `omega` took a second pass over the rows.)
-    crate::graph::rows_mut(&mut xi, &graph.offsets)
-        .into_par_iter()
-        .enumerate()
-        .with_min_len(1 << 12)
-        .for_each(|(i, wx)| {
-            let own = &omega[graph.offsets[i]..graph.offsets[i + 1]];
-            for ((x, &j), &w) in wx.iter_mut().zip(graph.neighbors(i)).zip(own) {
-                *x = if (j as usize) < i {
-                    let row = graph.neighbors(j as usize);
-                    let at = row
-                        .binary_search(&(i as u32))
-                        .unwrap_or_else(|_| unreachable!("the graph is symmetric"));
-                    omega[graph.offsets[j as usize] + at]
-                } else {
-                    w
-                };
-            }
-        });
+    // The full rows in `xi` (free now), `xi` then is ω: each upper entry its own, each lower
+    // entry ω_ij = ω_ji (the same bits). (Staging the lower entries and copying them back into
+    // `omega` took a second pass over the rows.)
+    mirror_rows(graph, &omega, &mut xi, rayon::current_num_threads());
     drop(omega);
     let omega = xi;
     EdgeWeights {
         omega,
         mean_kappa,
         mean_xi,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mirrored_rows_are_the_same_in_any_number_of_parts() {
+        // A random symmetric graph with long edges between the parts.
+        let n = 400;
+        let mut x = 5u64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut rows: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for i in 0..n {
+            for _ in 0..3 {
+                let j = if next() % 5 == 0 {
+                    (next() % n as u64) as usize
+                } else {
+                    (i + 1 + (next() % 4) as usize).min(n - 1)
+                };
+                if j != i && !rows[i].contains(&(j as u32)) {
+                    rows[i].push(j as u32);
+                    rows[j].push(i as u32);
+                }
+            }
+        }
+        let mut graph = NeighborGraph {
+            offsets: vec![0],
+            ..Default::default()
+        };
+        for r in &mut rows {
+            r.sort_unstable();
+            graph.targets.extend_from_slice(r);
+            graph.offsets.push(graph.targets.len());
+        }
+        // Upper entries hold distinct values; lower ones garbage that must not be read.
+        let upper: Vec<f32> = (0..graph.targets.len())
+            .map(|e| {
+                let i = graph.offsets.partition_point(|&o| o <= e) - 1;
+                if (graph.targets[e] as usize) > i {
+                    e as f32 + 0.5
+                } else {
+                    f32::NAN
+                }
+            })
+            .collect();
+        for parts in [1, 2, 3, 7, 1000] {
+            let mut full = vec![-1.0f32; upper.len()];
+            mirror_rows(&graph, &upper, &mut full, parts);
+            for i in 0..n {
+                for (e, &j) in (graph.offsets[i]..graph.offsets[i + 1]).zip(graph.neighbors(i)) {
+                    let j = j as usize;
+                    let want = if j > i {
+                        upper[e]
+                    } else {
+                        let at = graph.neighbors(j).binary_search(&(i as u32)).unwrap();
+                        upper[graph.offsets[j] + at]
+                    };
+                    assert_eq!(
+                        full[e].to_bits(),
+                        want.to_bits(),
+                        "parts {parts} ({i}, {j})"
+                    );
+                }
+            }
+        }
     }
 }

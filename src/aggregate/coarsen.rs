@@ -249,11 +249,12 @@ pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -
     offsets.push(0);
     let mut cols = Vec::with_capacity(nnz);
     let mut vals = Vec::with_capacity(nnz);
+    // Each chunk's entries copied in parallel: the copy first touches the pages.
     for (c, v, ends) in chunks {
         let base = cols.len();
         offsets.extend(ends.iter().map(|e| base + e));
-        cols.extend_from_slice(&c);
-        vals.extend_from_slice(&v);
+        cols.par_extend(c.par_iter().copied());
+        vals.par_extend(v.par_iter().copied());
     }
     SparseRows {
         offsets,

@@ -117,7 +117,11 @@ pub fn galerkin<F: Fn(usize, usize) -> f64 + Sync>(
     let pool: Vec<std::sync::Mutex<Scratch>> = (0..threads)
         .map(|_| std::sync::Mutex::new(Scratch::default()))
         .collect();
-    let chunk = (coarse / (64 * threads)).clamp(256, 4096);
+    // Larger chunks compute fewer A rows twice (a child whose parents lie in two chunks): at
+    // 1M points 64 chunks a thread computed 8% / 16% more rows than children at levels 1 / 2,
+    // and 16 a thread took level 2's products 0.40–0.43 → 0.37–0.39 s, for 7 MB more peak.
+    // The result does not depend on the chunks (each sum's terms and order are the same).
+    let chunk = (coarse / (16 * threads)).clamp(512, 8192);
     let nchunks = coarse.div_ceil(chunk);
     let batch = 8 * threads;
     let mut up = ChunkRows::default();
@@ -145,13 +149,15 @@ pub fn galerkin<F: Fn(usize, usize) -> f64 + Sync>(
                 let rows = (c * chunk, ((c + 1) * chunk).min(coarse));
                 chunk_products(level, p, &pt, rows, phi, scratch, out);
             });
-        // Appended in chunk order: one buffer, grown by doubling (mremap for large blocks).
+        // Appended in chunk order: one buffer, grown by doubling (mremap for large blocks),
+        // each chunk's entries copied in parallel. The copy first touches the new pages, and
+        // done serially it was 0.08–0.10 s of level 1's products at 1M points.
         for ch in &outs[..count] {
             let base = up.cols.len();
             up.lens.extend(ch.lens.iter().map(|l| base + l));
-            up.cols.extend_from_slice(&ch.cols);
-            up.w.extend_from_slice(&ch.w);
-            up.c.extend_from_slice(&ch.c);
+            up.cols.par_extend(ch.cols.par_iter().copied());
+            up.w.par_extend(ch.w.par_iter().copied());
+            up.c.par_extend(ch.c.par_iter().copied());
             up.diag_w.extend_from_slice(&ch.diag_w);
             up.diag_c.extend_from_slice(&ch.diag_c);
         }
@@ -164,8 +170,8 @@ pub fn galerkin<F: Fn(usize, usize) -> f64 + Sync>(
 }
 
 /// A row being accumulated: columns in first-touch order and their two sums (coupling, count),
-/// plus a spare slot at the end for the terms [`scatter`] filters out. The sums are zero between
-/// rows.
+/// plus [`SPARES`] spare slots at the end for the terms [`scatter`] filters out. The sums are
+/// zero between rows.
 #[derive(Default)]
 struct RowBuf {
     cols: Vec<u32>,
@@ -173,10 +179,15 @@ struct RowBuf {
     c: Vec<f64>,
 }
 
+/// Spare slots a row keeps for filtered terms, taken in turn. With one, consecutive filtered
+/// terms added to the same slot one after another, each waiting for the last (a chain through
+/// memory): about a third of step 2's terms are filtered.
+const SPARES: usize = 8;
+
 impl RowBuf {
-    /// Makes room for a row of at most `distinct` columns (and the spare slot).
+    /// Makes room for a row of at most `distinct` columns (and the spare slots).
     fn reserve(&mut self, distinct: usize) {
-        let n = distinct + 1;
+        let n = distinct + SPARES;
         if self.cols.len() < n {
             self.cols.resize(n, 0);
             self.w.resize(n, 0.0);
@@ -191,14 +202,13 @@ impl RowBuf {
         }
     }
 
-    /// Zeroes the first `len` sums and the spare slot, for the next row.
+    /// Zeroes the first `len` sums and the spare slots, for the next row.
     fn clear(&mut self, len: usize) {
         self.w[..len].fill(0.0);
         self.c[..len].fill(0.0);
-        if let (Some(a), Some(b)) = (self.w.last_mut(), self.c.last_mut()) {
-            *a = 0.0;
-            *b = 0.0;
-        }
+        let spare = self.w.len().saturating_sub(SPARES);
+        self.w[spare..].fill(0.0);
+        self.c[spare..].fill(0.0);
     }
 }
 
@@ -211,8 +221,8 @@ impl RowBuf {
 /// Branch-free: the first-touch test and the column filter are data-dependent and unpredictable,
 /// so both select an index instead of a path (with the short list instead of a dense array,
 /// level 1's products at 1M points went from 1.27 to 1.01 s single-threaded). A new column takes
-/// slot `len`, a seen one its own, a filtered one the spare slot ([`RowBuf::reserve`] makes room
-/// for it).
+/// slot `len`, a seen one its own, a filtered one the next spare slot ([`RowBuf::reserve`] makes
+/// room for them).
 #[inline(always)]
 fn scatter(
     row_cols: &[u32],
@@ -223,13 +233,13 @@ fn scatter(
     len: &mut usize,
 ) {
     let (cols, sw, sc) = (&mut buf.cols[..], &mut buf.w[..], &mut buf.c[..]);
-    let spare = cols.len() - 1;
-    for (&l, (tw, tc)) in row_cols.iter().zip(terms) {
+    let spare = cols.len() - SPARES;
+    for (t, (&l, (tw, tc))) in row_cols.iter().zip(terms).enumerate() {
         let keep = l as usize >= floor;
         let q = pos[l as usize];
         let new = q == u32::MAX;
         let at = if !keep {
-            spare
+            spare + (t & (SPARES - 1))
         } else if new {
             *len
         } else {
@@ -387,22 +397,20 @@ fn chunk_products<F: Fn(usize, usize) -> f64>(
 ///
 /// The buffers grow to twice their length and the upper rows move right, last row first (each
 /// row's destination starts at or after its source, so nothing unread is overwritten); the
-/// lower parts are then filled from the moved upper rows. Sequential, O(nnz).
+/// lower parts are then filled from the moved upper rows. O(nnz), in parts (below).
 fn expand_symmetric(n: usize, up: ChunkRows) -> CoarseGraph {
+    expand_in_parts(n, up, 4 * rayon::current_num_threads().max(1))
+}
+
+/// [`expand_symmetric`] with the rows cut into `parts` ranges of about equal entries. The
+/// counting and the mirroring of the entries whose both ends lie in one range run in parallel,
+/// each range in its own slice of the buffers; the entries that cross from one range to a
+/// later one (the ranges are runs of Morton-ordered nodes, so few) are mirrored afterwards, in
+/// order. A mirrored row is [crossing entries | own entries], both in ascending column, so the
+/// result is the same for any `parts`: the sequential expansion (`parts` = 1) was level 1's
+/// largest serial step at 1M points (0.13 s of the 2-core run).
+fn expand_in_parts(n: usize, up: ChunkRows, parts: usize) -> CoarseGraph {
     let m = up.cols.len();
-    let mut lower_len = vec![0usize; n];
-    for &l in &up.cols {
-        lower_len[l as usize] += 1;
-    }
-    let upper_start = |k: usize| if k == 0 { 0 } else { up.lens[k - 1] };
-    let mut offsets = Vec::with_capacity(n + 1);
-    offsets.push(0usize);
-    for k in 0..n {
-        let next = offsets[k] + lower_len[k] + (up.lens[k] - upper_start(k));
-        offsets.push(next);
-    }
-    drop(lower_len);
-    debug_assert_eq!(offsets[n], 2 * m);
     let ChunkRows {
         mut cols,
         mut w,
@@ -411,13 +419,59 @@ fn expand_symmetric(n: usize, up: ChunkRows) -> CoarseGraph {
         diag_w,
         diag_c,
     } = up;
+    let start = |k: usize| if k == 0 { 0 } else { lens[k - 1] };
+    let upper_len = |k: usize| lens[k] - start(k);
+    // Row ranges [bounds[p], bounds[p + 1]) of about m / parts entries each.
+    let parts = parts.clamp(1, n.max(1));
+    let bounds: Vec<usize> = (0..=parts)
+        .map(|p| match p {
+            0 => 0,
+            p if p == parts => n,
+            p => lens.partition_point(|&e| e < m * p / parts),
+        })
+        .collect();
+    // Each range counts its own entries' mirrors and lists (row, place in row) of the entries
+    // that cross into a later range.
+    let mut own = vec![0u32; n];
+    let crossing: Vec<Vec<(u32, u32)>> = split_rows(&mut own, &bounds, 0)
+        .into_par_iter()
+        .enumerate()
+        .map(|(p, own)| {
+            let (first, end) = (bounds[p], bounds[p + 1]);
+            let mut crossing = Vec::new();
+            for k in first..end {
+                let row = &cols[start(k)..lens[k]];
+                for (r, &l) in row.iter().enumerate() {
+                    let l = l as usize;
+                    if l < end {
+                        own[l - first] += 1;
+                    } else {
+                        crossing.push((k as u32, r as u32));
+                    }
+                }
+            }
+            crossing
+        })
+        .collect();
+    let mut cross = vec![0u32; n];
+    for &(k, r) in crossing.iter().flatten() {
+        cross[cols[start(k as usize) + r as usize] as usize] += 1;
+    }
+    let mut offsets = Vec::with_capacity(n + 1);
+    offsets.push(0usize);
+    for k in 0..n {
+        let next = offsets[k] + (own[k] + cross[k]) as usize + upper_len(k);
+        offsets.push(next);
+    }
+    drop(own);
+    debug_assert_eq!(offsets[n], 2 * m);
+    // Twice the length: the new half written in parallel (its pages are first touched there).
     cols.reserve_exact(m);
     w.reserve_exact(m);
     c.reserve_exact(m);
-    cols.resize(2 * m, 0);
-    w.resize(2 * m, 0.0);
-    c.resize(2 * m, 0.0);
-    let start = |k: usize| if k == 0 { 0 } else { lens[k - 1] };
+    cols.par_extend(rayon::iter::repeat_n(0u32, m));
+    w.par_extend(rayon::iter::repeat_n(0f32, m));
+    c.par_extend(rayon::iter::repeat_n(0f32, m));
     for k in (0..n).rev() {
         let (s, e) = (start(k), lens[k]);
         let dst = offsets[k + 1] - (e - s);
@@ -425,18 +479,46 @@ fn expand_symmetric(n: usize, up: ChunkRows) -> CoarseGraph {
         w.copy_within(s..e, dst);
         c.copy_within(s..e, dst);
     }
-    // Lower parts: scanning rows k ascending fills each row l's lower part in ascending k.
-    let mut fill: Vec<usize> = offsets[..n].to_vec();
-    for k in 0..n {
-        let upper = offsets[k + 1] - (lens[k] - start(k));
-        for e in upper..offsets[k + 1] {
-            let l = cols[e] as usize;
-            let at = fill[l];
-            cols[at] = k as u32;
-            w[at] = w[e];
-            c[at] = c[e];
-            fill[l] += 1;
+    let upper_at = |k: usize| offsets[k + 1] - upper_len(k);
+    // Own mirrors: each range in its own slice, its rows' lower parts after their crossing
+    // entries; scanning rows k ascending fills each row l's part in ascending k.
+    let cuts: Vec<usize> = bounds.iter().map(|&r| offsets[r]).collect();
+    let slices = split_rows(&mut cols, &cuts, 0)
+        .into_iter()
+        .zip(split_rows(&mut w, &cuts, 0))
+        .zip(split_rows(&mut c, &cuts, 0))
+        .enumerate()
+        .collect::<Vec<_>>();
+    slices.into_par_iter().for_each(|(p, ((cols, w), c))| {
+        let (first, end, base) = (bounds[p], bounds[p + 1], cuts[p]);
+        let mut fill: Vec<usize> = (first..end)
+            .map(|l| offsets[l] + cross[l] as usize - base)
+            .collect();
+        for k in first..end {
+            for e in upper_at(k) - base..offsets[k + 1] - base {
+                let l = cols[e] as usize;
+                if l < end {
+                    let at = fill[l - first];
+                    cols[at] = k as u32;
+                    w[at] = w[e];
+                    c[at] = c[e];
+                    fill[l - first] += 1;
+                }
+            }
         }
+    });
+    // Crossing mirrors, ranges ascending and rows ascending within each: every row's crossing
+    // entries in ascending k, before its own.
+    cross.fill(0);
+    for &(k, r) in crossing.iter().flatten() {
+        let k = k as usize;
+        let e = upper_at(k) + r as usize;
+        let l = cols[e] as usize;
+        let at = offsets[l] + cross[l] as usize;
+        cols[at] = k as u32;
+        w[at] = w[e];
+        c[at] = c[e];
+        cross[l] += 1;
     }
     CoarseGraph {
         coupling: SparseRows {
@@ -447,5 +529,100 @@ fn expand_symmetric(n: usize, up: ChunkRows) -> CoarseGraph {
         count: c,
         internal: diag_w,
         count_internal: diag_c,
+    }
+}
+
+/// `v` cut at `cuts[1..parts]` (`cuts[0]` = 0 and `cuts[parts]` = `v.len()` relative to
+/// `offset`, the index of `v[0]`): one mutable slice per range.
+fn split_rows<'a, T>(v: &'a mut [T], cuts: &[usize], offset: usize) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(cuts.len().saturating_sub(1));
+    let mut rest = v;
+    let mut at = offset;
+    for &cut in &cuts[1..] {
+        let (head, tail) = rest.split_at_mut(cut - at);
+        out.push(head);
+        rest = tail;
+        at = cut;
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A random strict upper triangle over `n` rows, rows ascending, columns ascending.
+    fn random_upper(n: usize, seed: u64) -> ChunkRows {
+        let mut x = seed;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut up = ChunkRows::default();
+        for k in 0..n {
+            for l in k + 1..n {
+                // Mostly near the diagonal, some far: crossings between any ranges.
+                let near = l - k <= 3;
+                if next() % 100 < if near { 70 } else { 3 } {
+                    up.cols.push(l as u32);
+                    up.w.push((next() % 1000) as f32 * 0.5);
+                    up.c.push((next() % 7) as f32);
+                }
+            }
+            up.lens.push(up.cols.len());
+            up.diag_w.push(k as f64);
+            up.diag_c.push(1.0);
+        }
+        up
+    }
+
+    fn clone(up: &ChunkRows) -> ChunkRows {
+        ChunkRows {
+            cols: up.cols.clone(),
+            w: up.w.clone(),
+            c: up.c.clone(),
+            lens: up.lens.clone(),
+            diag_w: up.diag_w.clone(),
+            diag_c: up.diag_c.clone(),
+        }
+    }
+
+    #[test]
+    fn expanding_in_parts_gives_the_full_rows_for_any_number_of_parts() {
+        for (n, seed) in [(0, 1), (1, 2), (2, 3), (57, 4), (300, 5)] {
+            let up = random_upper(n, seed);
+            // The full rows, made the plain way: every (k, l) and its mirror, rows sorted.
+            let mut rows: Vec<Vec<(u32, f32, f32)>> = vec![Vec::new(); n];
+            for k in 0..n {
+                let s = if k == 0 { 0 } else { up.lens[k - 1] };
+                for e in s..up.lens[k] {
+                    let l = up.cols[e] as usize;
+                    rows[k].push((l as u32, up.w[e], up.c[e]));
+                    rows[l].push((k as u32, up.w[e], up.c[e]));
+                }
+            }
+            for r in &mut rows {
+                r.sort_by_key(|e| e.0);
+            }
+            for parts in [1, 2, 3, 7, 1000] {
+                let g = expand_in_parts(n, clone(&up), parts);
+                assert_eq!(g.coupling.rows(), n, "n {n} parts {parts}");
+                for (k, want) in rows.iter().enumerate() {
+                    let (cs, vs) = g.coupling.row(k);
+                    let (s, e) = (g.coupling.offsets[k], g.coupling.offsets[k + 1]);
+                    let got: Vec<(u32, f32, f32)> = cs
+                        .iter()
+                        .zip(vs)
+                        .zip(&g.count[s..e])
+                        .map(|((&l, &v), &c)| (l, v, c))
+                        .collect();
+                    assert_eq!(&got, want, "n {n} parts {parts} row {k}");
+                }
+                assert_eq!(g.internal, up.diag_w);
+                assert_eq!(g.count_internal, up.diag_c);
+            }
+        }
     }
 }

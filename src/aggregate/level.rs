@@ -64,27 +64,63 @@ impl<V: Copy> SparseRows<V> {
 
 impl SparseRows {
     /// The transpose, with `columns` rows; entries of each row ascending.
+    ///
+    /// Parallel over one range of output rows a thread (about equal entries each): every range
+    /// scans all the input rows and takes the entries whose column falls in it, in input row
+    /// order, so the result is the same for any thread count. Level 1's transpose at 1M points
+    /// took 0.03–0.05 s serially.
     pub fn transpose(&self, columns: usize) -> SparseRows {
-        let mut count = vec![0usize; columns + 1];
+        self.transpose_in(columns, rayon::current_num_threads())
+    }
+
+    /// [`SparseRows::transpose`] in `parts` ranges.
+    fn transpose_in(&self, columns: usize, parts: usize) -> SparseRows {
+        let mut offsets = vec![0usize; columns + 1];
         for &c in &self.cols {
-            count[c as usize + 1] += 1;
+            offsets[c as usize + 1] += 1;
         }
         for c in 0..columns {
-            count[c + 1] += count[c];
+            offsets[c + 1] += offsets[c];
         }
-        let offsets = count.clone();
-        let mut fill = count;
-        let mut cols = vec![0u32; self.cols.len()];
-        let mut vals = vec![0f64; self.cols.len()];
-        for r in 0..self.rows() {
-            let (cs, vs) = self.row(r);
-            for (&c, &v) in cs.iter().zip(vs) {
-                let at = fill[c as usize];
-                cols[at] = r as u32;
-                vals[at] = v;
-                fill[c as usize] += 1;
+        let nnz = self.cols.len();
+        let parts = parts.clamp(1, columns.max(1));
+        let bounds: Vec<usize> = (0..=parts)
+            .map(|p| match p {
+                0 => 0,
+                p if p == parts => columns,
+                p => offsets
+                    .partition_point(|&o| o < nnz * p / parts)
+                    .min(columns),
+            })
+            .collect();
+        let mut cols = vec![0u32; nnz];
+        let mut vals = vec![0f64; nnz];
+        let mut rest = (&mut cols[..], &mut vals[..]);
+        let mut slices = Vec::with_capacity(parts);
+        for p in 0..parts {
+            let len = offsets[bounds[p + 1]] - offsets[bounds[p]];
+            let (c, c_rest) = std::mem::take(&mut rest.0).split_at_mut(len);
+            let (v, v_rest) = std::mem::take(&mut rest.1).split_at_mut(len);
+            slices.push((p, c, v));
+            rest = (c_rest, v_rest);
+        }
+        slices.into_par_iter().for_each(|(p, out_c, out_v)| {
+            let (lo, hi) = (bounds[p], bounds[p + 1]);
+            let base = offsets[lo];
+            let mut fill: Vec<usize> = offsets[lo..hi].iter().map(|o| o - base).collect();
+            for r in 0..self.rows() {
+                let (cs, vs) = self.row(r);
+                for (&c, &v) in cs.iter().zip(vs) {
+                    let c = c as usize;
+                    if (lo..hi).contains(&c) {
+                        let at = fill[c - lo];
+                        out_c[at] = r as u32;
+                        out_v[at] = v;
+                        fill[c - lo] += 1;
+                    }
+                }
             }
-        }
+        });
         SparseRows {
             offsets,
             cols,
@@ -323,6 +359,37 @@ impl Level {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn transposing_in_parts_gives_the_same_rows() {
+        let mut x = 7u64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let columns = 40;
+        let rows: Vec<(Vec<u32>, Vec<f64>)> = (0..200)
+            .map(|_| {
+                let mut cs: Vec<u32> = (0..next() % 6).map(|_| (next() % columns) as u32).collect();
+                cs.sort_unstable();
+                cs.dedup();
+                let vs = cs.iter().map(|_| (next() % 100) as f64).collect();
+                (cs, vs)
+            })
+            .collect();
+        let m = SparseRows::from_rows(rows);
+        let one = m.transpose_in(columns as usize, 1);
+        assert_eq!(one.transpose_in(m.rows(), 1), m);
+        for parts in [2, 3, 5, 64] {
+            assert_eq!(
+                m.transpose_in(columns as usize, parts),
+                one,
+                "{parts} parts"
+            );
+        }
+    }
 
     #[test]
     fn transpose_round_trips() {

@@ -96,6 +96,31 @@ fn alike(c: f64, a: f64, b: f64) -> f64 {
 }
 
 impl Factor {
+    /// Whether the factor can differ from 2 on `level` (level index `s`): false where
+    /// [`Factor::value`] is 2 for every coupling (outside its levels, or without the statistics
+    /// it reads).
+    pub fn applies(&self, level: &Level, s: usize) -> bool {
+        match *self {
+            Factor::CurvatureMean {
+                from_level,
+                until_level,
+                ..
+            }
+            | Factor::CurvatureVariance {
+                from_level,
+                until_level,
+                ..
+            } => s >= from_level && s <= until_level,
+            Factor::ShapeCurvature { from_level, .. } => {
+                matches!(&level.planar, Some(pl) if s >= from_level && pl.kn_mean > 0.0)
+            }
+            Factor::SurfaceVariation { from_level, .. }
+            | Factor::NormalAngle { from_level, .. }
+            | Factor::PlaneFit { from_level, .. }
+            | Factor::Concavity { from_level, .. } => level.planar.is_some() && s >= from_level,
+        }
+    }
+
     /// The factor for coupling (k, l) at level `s`, in (1, 2]; 2 (neutral) before its level.
     #[inline]
     pub fn value(&self, level: &Level, s: usize, k: usize, l: usize) -> f64 {
@@ -661,13 +686,23 @@ impl Rescale {
         } else {
             1.0
         };
+        // The factors neutral on this level are 2 for every coupling: they leave the product
+        // and their 2s join the normalisation. Doubling is exact (the partial products are in
+        // [1, 32]), so φ keeps its bits; at level 1 four of the five default factors are
+        // neutral, and evaluating them took about a fifth of φ's samples.
+        let active: Vec<Factor> = factors
+            .iter()
+            .filter(|f| f.applies(level, s))
+            .copied()
+            .collect();
+        let scale = norm * 2f64.powi((factors.len() - active.len()) as i32);
         Some(move |k: usize, l: usize| {
             let (a, b) = (k.min(l), k.max(l));
-            factors
+            active
                 .iter()
                 .map(|f| f.value(level, s, a, b))
                 .product::<f64>()
-                * norm
+                * scale
         })
     }
 }
@@ -860,6 +895,55 @@ mod tests {
         let phi_d = d.factor(&flat, 3).unwrap();
         let phi_u = u.factor(&flat, 3).unwrap();
         assert_eq!(phi_d(0, 1).to_bits(), phi_u(0, 1).to_bits());
+    }
+
+    #[test]
+    fn phi_leaves_out_the_neutral_factors_with_the_same_bits() {
+        // A crease between two patches with different curvature statistics and shape moments,
+        // so every active factor is below 2.
+        let mut level = patches(
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.5, 0.0, 0.5],
+            [1.0, 0.0, 0.0],
+        );
+        level.m1 = vec![0.3, 1.7];
+        level.m2 = vec![0.5, 3.5];
+        if let Some(pl) = level.planar.as_mut() {
+            pl.kn = vec![0.2, 0.9];
+            pl.kn_mean = 0.4;
+        }
+        let mut without_planar = level.clone();
+        without_planar.planar = None;
+        let mut factors = Rescale::aggregate_shape_factors(1.0, 1.0, &ShapeFactors::default());
+        factors.extend(Rescale::planar_factors());
+        for rescale in [
+            Rescale::Normalized(factors.clone()),
+            Rescale::Paper(factors.clone()),
+        ] {
+            let (all, norm) = match &rescale {
+                Rescale::Normalized(f) => (f.clone(), 0.5f64.powi(f.len() as i32)),
+                Rescale::Paper(f) => (f.clone(), 1.0),
+                Rescale::None => unreachable!(),
+            };
+            for lv in [&level, &without_planar] {
+                for s in 0..6 {
+                    let phi = rescale.factor(lv, s).unwrap();
+                    let every: f64 = all.iter().map(|f| f.value(lv, s, 0, 1)).product::<f64>();
+                    assert_eq!(phi(0, 1).to_bits(), (every * norm).to_bits(), "level {s}");
+                    assert_eq!(phi(1, 0).to_bits(), phi(0, 1).to_bits());
+                    if lv.planar.is_some() && s >= 3 {
+                        // Not vacuous: the factors from level 3 are active and below 2.
+                        assert!(phi(0, 1) < 0.99 * norm * 2f64.powi(all.len() as i32));
+                    }
+                    for f in &all {
+                        if !f.applies(lv, s) {
+                            assert_eq!(f.value(lv, s, 0, 1), 2.0, "{f:?} at level {s}");
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]

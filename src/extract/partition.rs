@@ -130,32 +130,79 @@ pub fn labels(n: usize, features: &[Feature], delta2: f64, fallback: &[u32]) -> 
 /// The connected pieces of the graph (`offsets`, `cols`: symmetric CSR) along the edges (i, j)
 /// with `joined(i, j)`: each node's root, the smallest node of its piece.
 ///
-/// Complexity: O(N + E) (union-find with path halving); sequential.
+/// Complexity: O(N + E) (union-find with path halving). Parallel over one range of nodes a
+/// thread: each joins the edges inside its range in its own part of the forest, then the edges
+/// between ranges (few: the nodes are in Morton order) are joined in order. A union makes the
+/// smaller root the parent, so every root is its piece's smallest node, and the result is the
+/// same for any thread count. Serially it was most of the `partition` stage at 1M points
+/// (0.07 of 0.11 s).
 pub(crate) fn pieces(
     n: usize,
-    (offsets, cols): (&[usize], &[u32]),
-    joined: impl Fn(usize, usize) -> bool,
+    graph: (&[usize], &[u32]),
+    joined: impl Fn(usize, usize) -> bool + Sync,
 ) -> Vec<u32> {
-    let mut parent: Vec<u32> = (0..n as u32).collect();
-    fn find(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            let g = parent[parent[x as usize] as usize];
-            parent[x as usize] = g;
+    pieces_in(n, graph, joined, rayon::current_num_threads())
+}
+
+/// [`pieces`] in `parts` ranges.
+fn pieces_in(
+    n: usize,
+    (offsets, cols): (&[usize], &[u32]),
+    joined: impl Fn(usize, usize) -> bool + Sync,
+    parts: usize,
+) -> Vec<u32> {
+    /// The root of `x` in a forest whose entries are indices from `base` on, halving the path.
+    fn find(parent: &mut [u32], base: usize, mut x: u32) -> u32 {
+        while parent[x as usize - base] != x {
+            let g = parent[parent[x as usize - base] as usize - base];
+            parent[x as usize - base] = g;
             x = g;
         }
         x
     }
-    for i in 0..n {
-        for &j in &cols[offsets[i]..offsets[i + 1]] {
-            if (j as usize) > i && joined(i, j as usize) {
-                let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j));
-                if a != b {
-                    parent[a.max(b) as usize] = a.min(b);
-                }
-            }
+    fn union(parent: &mut [u32], base: usize, i: u32, j: u32) {
+        let (a, b) = (find(parent, base, i), find(parent, base, j));
+        if a != b {
+            parent[a.max(b) as usize - base] = a.min(b);
         }
     }
-    (0..n as u32).map(|i| find(&mut parent, i)).collect()
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    let per = n.div_ceil(parts.max(1)).max(1);
+    let between: Vec<Vec<(u32, u32)>> = parent
+        .par_chunks_mut(per)
+        .enumerate()
+        .map(|(p, part)| {
+            let (lo, hi) = (p * per, p * per + part.len());
+            let mut between = Vec::new();
+            for i in lo..hi {
+                for &j in &cols[offsets[i]..offsets[i + 1]] {
+                    let j = j as usize;
+                    if j > i && joined(i, j) {
+                        if j < hi {
+                            union(part, lo, i as u32, j as u32);
+                        } else {
+                            between.push((i as u32, j as u32));
+                        }
+                    }
+                }
+            }
+            between
+        })
+        .collect();
+    for &(i, j) in between.iter().flatten() {
+        union(&mut parent, 0, i, j);
+    }
+    let parent = &parent;
+    (0..n as u32)
+        .into_par_iter()
+        .with_min_len(1 << 12)
+        .map(|mut x| {
+            while parent[x as usize] != x {
+                x = parent[x as usize];
+            }
+            x
+        })
+        .collect()
 }
 
 /// `label` per fine node with [`Rest::Connected`]: features claim their masks as in [`labels`];
@@ -417,6 +464,66 @@ pub(crate) mod tests {
 
     fn path(n: u32) -> Vec<(u32, u32)> {
         (0..n - 1).map(|i| (i, i + 1)).collect()
+    }
+
+    #[test]
+    fn pieces_are_the_same_in_any_number_of_parts() {
+        // A random sparse symmetric graph with long edges between the parts, and a filter.
+        let n = 500;
+        let mut x = 11u64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut rows: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for i in 0..n {
+            for _ in 0..2 {
+                let j = if next() % 4 == 0 {
+                    (next() % n as u64) as usize
+                } else {
+                    (i + 1 + (next() % 3) as usize).min(n - 1)
+                };
+                if j != i && !rows[i].contains(&(j as u32)) {
+                    rows[i].push(j as u32);
+                    rows[j].push(i as u32);
+                }
+            }
+        }
+        let mut offsets = vec![0];
+        let mut cols = Vec::new();
+        for r in &mut rows {
+            r.sort_unstable();
+            cols.extend_from_slice(r);
+            offsets.push(cols.len());
+        }
+        let cut: Vec<bool> = (0..n).map(|_| next() % 5 == 0).collect();
+        let joined = |i: usize, j: usize| !cut[i] && !cut[j];
+        let one = pieces_in(n, (&offsets, &cols), joined, 1);
+        // Every root is its piece's smallest node, and joined neighbours share it.
+        for i in 0..n {
+            assert!(one[i] as usize <= i && one[one[i] as usize] == one[i]);
+            for &j in &cols[offsets[i]..offsets[i + 1]] {
+                if joined(i, j as usize) {
+                    assert_eq!(one[i], one[j as usize]);
+                }
+            }
+        }
+        assert!(
+            one.iter()
+                .enumerate()
+                .filter(|(i, &r)| *i == r as usize)
+                .count()
+                > 10
+        );
+        for parts in [2, 3, 7, 1000] {
+            assert_eq!(
+                pieces_in(n, (&offsets, &cols), joined, parts),
+                one,
+                "{parts}"
+            );
+        }
     }
 
     #[test]

@@ -432,7 +432,7 @@ fn relabel(label: &mut [i32], into: &[u32]) {
 /// The connected pieces of equal `key`s in the graph, dense ids by size as [`merge`] gives them
 /// (an aggregate a feature cuts through, or one the interpolation left in pieces, is not one
 /// plane).
-pub fn split_connected<K: PartialEq>(key: &[K], graph: (&[usize], &[u32])) -> Vec<i32> {
+pub fn split_connected<K: PartialEq + Sync>(key: &[K], graph: (&[usize], &[u32])) -> Vec<i32> {
     let root = super::partition::pieces(key.len(), graph, |i, j| key[i] == key[j]);
     super::partition::densify(root.into_iter().map(u64::from).collect())
 }
