@@ -117,11 +117,11 @@ pub fn galerkin<F: Fn(usize, usize) -> f64 + Sync>(
     let pool: Vec<std::sync::Mutex<Scratch>> = (0..threads)
         .map(|_| std::sync::Mutex::new(Scratch::default()))
         .collect();
-    // Larger chunks compute fewer A rows twice (a child whose parents lie in two chunks): at
-    // 1M points 64 chunks a thread computed 8% / 16% more rows than children at levels 1 / 2,
-    // and 16 a thread took level 2's products 0.40–0.43 → 0.37–0.39 s, for 7 MB more peak.
-    // The result does not depend on the chunks (each sum's terms and order are the same).
-    let chunk = (coarse / (16 * threads)).clamp(512, 8192);
+    // Larger chunks would compute fewer A rows twice (a child whose parents lie in two chunks:
+    // at 1M points 8% / 16% more rows than children at levels 1 / 2), but each thread's A rows
+    // grow with the chunk, and at 250k points level 2's products are the peak: 512 rows at
+    // least raised it by 4–6 MB (669–681 against 648–656 B/pt). ARCHITECTURE.md has the rest.
+    let chunk = (coarse / (64 * threads)).clamp(256, 4096);
     let nchunks = coarse.div_ceil(chunk);
     let batch = 8 * threads;
     let mut up = ChunkRows::default();
