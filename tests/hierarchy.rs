@@ -650,7 +650,10 @@ fn eight_part_scene_partition() {
     // default until 2026-12-17) all six were 0.943–0.949; with k_geom 40, the default until
     // 2026-12-15, the outcome was bimodal, 0.66 / 0.95 / 0.79 / 0.94 / 0.83 / 0.66 (the low ones:
     // a box face or the table with its legs taken as one part), and the paper's curvature
-    // statistics lose the sphere entirely at seed 4. So: the sphere and the torus are refined
+    // statistics lose the sphere entirely at seed 4. With the boundary snapping and then the
+    // nested claims within a detached feature (2026-12-20): 0.945 / 0.944 / 0.946 / 0.640 / 0.951
+    // / 0.950 (0.947 / 0.945 / 0.948 / 0.646 / 0.945 / 0.948 before the latter; at 100k only one
+    // leg is a feature, at 400k and 1M all four are). So: the sphere and the torus are refined
     // features in every scene, five of the six ARIs are at least 0.9 and none is below 0.6.
     let parts = synthetic::eight_parts();
     let mut aris = Vec::new();
@@ -679,6 +682,30 @@ fn eight_part_scene_partition() {
     assert!(
         good >= 5 && aris.iter().all(|&a| a >= 0.6),
         "ARI per seed {aris:?}"
+    );
+}
+
+#[test]
+fn the_tables_legs_are_parts_of_their_own_at_400k() {
+    // The 8-part scene at 400k points, noise 0.1% of its diagonal (`hagg generate eight-parts -n
+    // 400000 --noise 0.001 --seed 1`, a cell of the issue-4 grid). The table stands free of the
+    // slab, so its aggregate has Γ = 0 and claims first; each leg is a feature nested in it and
+    // takes its own points (label's best IoU per leg 0.90–0.92, ARI 0.979). Claimed by Γᶜ alone,
+    // the table kept its legs (each 0.057, ARI 0.948).
+    let parts = synthetic::eight_parts();
+    let noise = 0.001 * synthetic::scene_diagonal(&parts);
+    let scene = synthetic::scene(&parts, 400_000, noise, 1);
+    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let seg = segment(&cloud, &SegmentConfig::default(), &NoProgress);
+    let label = hagg::pipeline::int_to_input_order(&seg.features, cloud.len(), &seg.label);
+    let predicted: Vec<i64> = label.iter().map(|&x| x as i64).collect();
+    let truth: Vec<i64> = scene.labels.iter().map(|&x| x as i64).collect();
+    let score = hagg::score::score(&predicted, &truth, None);
+    let best: Vec<f64> = score.parts.iter().map(|p| p.2).collect();
+    assert!(
+        score.ari >= 0.97 && best.iter().all(|&b| b >= 0.85),
+        "ARI {}, best IoU per part {best:?}",
+        score.ari
     );
 }
 

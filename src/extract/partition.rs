@@ -61,6 +61,19 @@ pub enum Rest {
 
 /// Provisional label per node: features in order of increasing Γᶜ (then id) claim their
 /// unclaimed mask nodes (u > δ2) and get their rank; `u64::MAX` where no feature claims a node.
+///
+/// Inside a detached component, nested features share their nodes by u instead ([`Nesting`]):
+/// a later feature takes a node from the one holding it when one's mask lies within the other's
+/// and both lie within a detached feature; the smaller mask takes it while its u is at least
+/// the holder's − [`NESTED_TIE`], the larger only with a u above the holder's + [`NESTED_TIE`].
+/// A detached component (Γ = Γᶜ = 0: no coupling leaves it) sorts first and would otherwise
+/// claim every node of its parts: the 8-part scene's table, detached from the slab, took its
+/// four legs in every cell of the issue-4 grid (parts found 3/8 in each), and a leg's mask also
+/// holds part of the table's corner (where the table's u is higher, so the corner stays with it).
+/// Attached parts keep the paper's order: there a smaller nested feature is a piece of its part
+/// (measured: letting it win everywhere cut a layout part to IoU 0.81–0.84). On the grid the
+/// nesting moved the means from 0.860 / 0.744 / 119 parts to 0.863 / 0.746 / 121, with every leg
+/// found at 1M points and uniform density (README).
 fn claims(n: usize, features: &[Feature], delta2: f64) -> (Vec<u64>, u64) {
     let mut order: Vec<&Feature> = features.iter().collect();
     // Smallest mask first instead let a detached table's legs win over the table, but cut its
@@ -71,15 +84,115 @@ fn claims(n: usize, features: &[Feature], delta2: f64) -> (Vec<u64>, u64) {
             .total_cmp(&b.saliency.contrast)
             .then(a.id.cmp(&b.id))
     });
+    let nesting = Nesting::new(&order, delta2);
     let mut provisional = vec![u64::MAX; n];
+    // The holder's u, where the nesting applies.
+    let mut held = vec![0.0f64; if nesting.any() { n } else { 0 }];
     for (rank, f) in order.iter().enumerate() {
         for &(i, u) in &f.indicator {
-            if u > delta2 && provisional[i as usize] == u64::MAX {
-                provisional[i as usize] = rank as u64;
+            let i = i as usize;
+            if u <= delta2 {
+                continue;
+            }
+            let holder = provisional[i];
+            let take = holder == u64::MAX
+                || (nesting.any() && nesting.takes(rank, holder as usize, u, held[i]));
+            if take {
+                provisional[i] = rank as u64;
+                if let Some(h) = held.get_mut(i) {
+                    *h = u;
+                }
             }
         }
     }
     (provisional, order.len() as u64)
+}
+
+/// How far below the holder's u a smaller nested feature's u may be and still take a node
+/// ([`claims`]). The refined indicators are near 0 or 1 away from the boundaries: on the 8-part
+/// scenes 0.02, 0.05, 0.1, 0.2, 0.3 and 0.6 gave the same labels.
+pub const NESTED_TIE: f64 = 0.05;
+
+/// A mask lies within another when this fraction of its nodes is in the other's.
+pub const NESTED_WITHIN: f64 = 0.9;
+
+/// Which features (in claim order) lie within which, among those within a detached feature
+/// (Γ = 0 exactly: the aggregate has no coupling to the rest of its level).
+struct Nesting {
+    /// (inner, outer) pairs: the inner mask is smaller and lies within the outer, and the outer
+    /// is a detached feature or lies within one.
+    within: std::collections::BTreeSet<(usize, usize)>,
+}
+
+impl Nesting {
+    fn new(order: &[&Feature], delta2: f64) -> Nesting {
+        let mask = |f: &Feature| -> Vec<u32> {
+            f.indicator
+                .iter()
+                .filter(|e| e.1 > delta2)
+                .map(|e| e.0)
+                .collect()
+        };
+        let detached: Vec<usize> = (0..order.len())
+            .filter(|&r| order[r].saliency.gamma == 0.0)
+            .collect();
+        let mut nesting = Nesting {
+            within: Default::default(),
+        };
+        if detached.is_empty() {
+            return nesting;
+        }
+        let masks: Vec<Vec<u32>> = order.iter().map(|f| mask(f)).collect();
+        // |a ∩ b| of two sorted masks.
+        let common = |a: &[u32], b: &[u32]| {
+            let (mut x, mut y, mut c) = (0, 0, 0);
+            while x < a.len() && y < b.len() {
+                match a[x].cmp(&b[y]) {
+                    std::cmp::Ordering::Less => x += 1,
+                    std::cmp::Ordering::Greater => y += 1,
+                    std::cmp::Ordering::Equal => {
+                        c += 1;
+                        x += 1;
+                        y += 1;
+                    }
+                }
+            }
+            c
+        };
+        let lies_within = |g: usize, f: usize| {
+            !masks[g].is_empty()
+                && common(&masks[g], &masks[f]) as f64 >= NESTED_WITHIN * masks[g].len() as f64
+        };
+        // The features within a detached one (the detached ones included).
+        let members: Vec<usize> = (0..order.len())
+            .filter(|&f| detached.iter().any(|&d| f == d || lies_within(f, d)))
+            .collect();
+        for &f in &members {
+            for g in 0..order.len() {
+                if g != f && masks[g].len() < masks[f].len() && lies_within(g, f) {
+                    nesting.within.insert((g, f));
+                }
+            }
+        }
+        nesting
+    }
+
+    /// Whether any pair nests (else the claims are the paper's).
+    fn any(&self) -> bool {
+        !self.within.is_empty()
+    }
+
+    /// Whether feature `rank`, with `u` at a node, takes it from `holder`, whose u there is
+    /// `held`.
+    fn takes(&self, rank: usize, holder: usize, u: f64, held: f64) -> bool {
+        if self.within.contains(&(rank, holder)) {
+            u >= held - NESTED_TIE
+        } else if self.within.contains(&(holder, rank)) {
+            u > held + NESTED_TIE
+        } else {
+            false
+        }
+    }
 }
 
 /// Dense ids 0.. ordered by decreasing segment size (ties: by the segment's smallest node).
@@ -601,6 +714,28 @@ pub(crate) mod tests {
             0
         );
         assert_eq!(label, before);
+    }
+
+    #[test]
+    fn a_part_nested_in_a_detached_feature_takes_its_nodes() {
+        // A table (nodes 0..10, no coupling to the rest: Γ = Γᶜ = 0) and a leg (6..10) whose
+        // mask also reaches the table's corner (node 5, where the table's u is higher).
+        let table = feature(0, &(0..10).collect::<Vec<_>>());
+        let mut leg = feature(1, &[6, 7, 8, 9]);
+        leg.saliency.gamma = 0.2;
+        leg.indicator.insert(0, (5, 0.6));
+        let (claimed, _) = claims(10, &[table.clone(), leg.clone()], 0.5);
+        assert_eq!(claimed, vec![0, 0, 0, 0, 0, 0, 1, 1, 1, 1]);
+        // A leg whose u is well below the table's keeps to the paper's order.
+        let mut faint = leg.clone();
+        faint.indicator = (5..10).map(|i| (i, 0.7)).collect();
+        let (claimed, _) = claims(10, &[table.clone(), faint], 0.5);
+        assert_eq!(claimed, vec![0; 10]);
+        // An attached table (Γ > 0) keeps its nodes: there a nested feature is a piece of its part.
+        let mut attached = table;
+        attached.saliency.gamma = 0.1;
+        let (claimed, _) = claims(10, &[attached, leg], 0.5);
+        assert_eq!(claimed, vec![0; 10]);
     }
 
     #[test]
