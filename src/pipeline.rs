@@ -615,6 +615,8 @@ pub fn median_spacing(cloud: &PointCloud) -> Option<f64> {
 pub struct SegmentConfig {
     /// Graph and geometry.
     pub features: FeaturesConfig,
+    /// A point set's level-0 areas (`--point-area`; the CLI counts points with `--planar`).
+    pub point_area: crate::aggregate::area::PointArea,
     /// ω's α, η, λ.
     pub similarity: crate::similarity::SimilarityParams,
     /// Coarsening and rescale.
@@ -689,6 +691,8 @@ pub struct Segmentation {
     pub plane_merge: Option<crate::extract::planes::PlaneMergeReport>,
     /// Seconds per stage of the hierarchy.
     pub timings: Vec<Timing>,
+    /// How the level-0 areas were chosen.
+    pub point_area: crate::aggregate::area::PointAreaReport,
 }
 
 /// Runs the whole method: features, ω, pyramid, detection, refinement, partition.
@@ -716,7 +720,28 @@ pub fn segment(
     // Level 0 is the fine graph itself: `Segmentation::features.graph` is left empty.
     let graph = std::mem::take(&mut features.graph);
     let xyz = std::mem::take(&mut features.xyz);
+    // Meshes carry vertex areas; a point set's come from `--point-area`.
+    let (point_area, point_area_report) = if features.geometry.area.is_some() {
+        (
+            Vec::new(),
+            crate::aggregate::area::PointAreaReport {
+                asked: config.point_area,
+                used: "mesh",
+                spread: None,
+            },
+        )
+    } else {
+        crate::aggregate::area::point_areas(
+            &graph,
+            &xyz,
+            &features.geometry.normals,
+            config.point_area,
+        )
+    };
     let mut fine = fine_level(graph, weights, &features.geometry, xyz);
+    if !point_area.is_empty() {
+        fine.area = point_area;
+    }
     if config.pyramid.rescale.needs_planar() {
         // Moved, not copied, like the positions; both come back after the partition.
         fine.fine_normals = std::mem::take(&mut features.geometry.normals);
@@ -926,6 +951,7 @@ pub fn segment(
         rescale: rescale_applied,
         plane_merge,
         timings: laps.timings,
+        point_area: point_area_report,
     }
 }
 

@@ -709,6 +709,42 @@ fn the_tables_legs_are_parts_of_their_own_at_400k() {
     );
 }
 
+#[test]
+fn a_slab_sampled_with_falloff_stays_whole_with_spacing_areas() {
+    // Layout 2 of the issue-4 grid at 25k points, noise 0.05% of its diagonal, density falling
+    // 10× across it (`hagg generate layout --layout 2 -n 25000 --noise 0.0005 --falloff 10`).
+    // Counting points as area, the slab's dense near half weighs as a part: the slab's best IoU
+    // 0.56, ARI 0.499. With areas from the spacing (`--point-area auto` picks them: the spread is
+    // ≥ 2) the slab stays whole: 0.96, ARI 0.93.
+    use hagg::aggregate::area::PointArea;
+    let parts = synthetic::random_layout(2);
+    let noise = 0.0005 * synthetic::scene_diagonal(&parts);
+    let scene = synthetic::scene_with(&parts, 25_000, noise, 10.0, 1);
+    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let truth: Vec<i64> = scene.labels.iter().map(|&x| x as i64).collect();
+    let run = |area: PointArea| {
+        let config = SegmentConfig {
+            point_area: area,
+            ..Default::default()
+        };
+        let seg = segment(&cloud, &config, &NoProgress);
+        let label = hagg::pipeline::int_to_input_order(&seg.features, cloud.len(), &seg.label);
+        let predicted: Vec<i64> = label.iter().map(|&x| x as i64).collect();
+        (hagg::score::score(&predicted, &truth, None), seg.point_area)
+    };
+    let (auto, report) = run(PointArea::Auto);
+    assert_eq!(report.used, "spacing", "{report:?}");
+    let slab = auto.parts.iter().find(|p| p.0 == 0).map_or(0.0, |p| p.2);
+    assert!(
+        auto.ari >= 0.9 && slab >= 0.9,
+        "ARI {}, slab's best IoU {slab}",
+        auto.ari
+    );
+    let (count, _) = run(PointArea::Count);
+    let slab = count.parts.iter().find(|p| p.0 == 0).map_or(0.0, |p| p.2);
+    assert!(slab < 0.7, "counting points, the slab's best IoU is {slab}");
+}
+
 /// A face counts as found at this IoU with one aggregate.
 const FACE_IOU: f64 = 0.8;
 

@@ -8,6 +8,7 @@
 //! [`Pyramid::build_from`] coarsens any level handed to it, so a tiled mode can build the first
 //! levels per tile and continue globally on the same code.
 
+pub mod area;
 pub mod coarsen;
 pub mod galerkin;
 pub mod level;

@@ -94,6 +94,18 @@ pub enum OrientArg {
     None,
 }
 
+/// How a point set's points are weighed as area.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PointAreaArg {
+    /// From the local spacing where the density varies (a scan's density falling with range),
+    /// else one per point.
+    Auto,
+    /// One per point, however dense the sampling (the paper's point count).
+    Count,
+    /// From the local spacing always: each point weighs the surface area it samples.
+    Spacing,
+}
+
 /// `hagg features`.
 #[derive(Debug, clap::Args)]
 pub struct FeaturesArgs {
@@ -398,6 +410,13 @@ pub struct HierarchyArgs {
     /// split along their edges. The paper's curvature statistics alone do not split planes.
     #[arg(long)]
     pub planar: bool,
+    /// How points weigh as area (part sizes --s1 and --s2, aggregate areas): auto uses the
+    /// local spacing when the density varies across the scan (the smoothed squared spacing's
+    /// 90th/10th percentile ratio at least 2, as with LiDAR range falloff) and one per point
+    /// otherwise; count and spacing force either. Meshes use their vertex areas. The report's
+    /// `point_area` says what was used. Default: auto; count with --planar.
+    #[arg(long, value_enum)]
+    pub point_area: Option<PointAreaArg>,
     /// Boundary relaxation: paper (snap by the neighbours' average) or swa (assign it).
     #[arg(long, value_enum, default_value_t = RelaxArg::Paper)]
     pub relax: RelaxArg,

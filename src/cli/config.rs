@@ -351,6 +351,17 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
     }
     Ok(crate::pipeline::SegmentConfig {
         features,
+        // With --planar the spacing areas cost the blocks sweep 0.937 / 0.897 / 573 → 0.908 /
+        // 0.877 / 545 (its falloff-10 cells), so planar scenes keep counting points.
+        point_area: match h.point_area.unwrap_or(if h.planar {
+            super::args::PointAreaArg::Count
+        } else {
+            super::args::PointAreaArg::Auto
+        }) {
+            super::args::PointAreaArg::Auto => crate::aggregate::area::PointArea::Auto,
+            super::args::PointAreaArg::Count => crate::aggregate::area::PointArea::Count,
+            super::args::PointAreaArg::Spacing => crate::aggregate::area::PointArea::Spacing,
+        },
         similarity: crate::similarity::SimilarityParams {
             alpha: h.alpha,
             eta: h.eta,

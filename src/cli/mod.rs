@@ -339,6 +339,7 @@ struct SegmentJson<'a> {
     levels: &'a [crate::aggregate::LevelReport],
     detection_applied: &'a crate::extract::detect::DetectParams,
     rescale_applied: &'a crate::aggregate::stats::Rescale,
+    point_area: crate::aggregate::area::PointAreaReport,
     salient_features: &'a [pipeline::FeatureReport],
     segments: usize,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -396,6 +397,7 @@ fn segment(a: &SegmentArgs, quiet: bool) -> Result<()> {
             levels: &seg.levels,
             detection_applied: &seg.detect,
             rescale_applied: &seg.rescale,
+            point_area: seg.point_area,
             salient_features: &seg.detected,
             segments,
             plane_merge: seg.plane_merge,
