@@ -27,11 +27,11 @@ pub enum PointArea {
 /// noisy: over a uniform scene its q90/q10 is 1.65–1.69, and two passes bring that to 1.31–1.34
 /// while a 10× falloff keeps 3.7–4.2 (issue-4 scenes, 25k–1M points, 0.05–0.3% noise; full
 /// distances, before the estimate was tangential; the spread [`SPREAD_AUTO`] reads is now taken
-/// after one pass on a sample, so that uniform scans do not pay the passes). On the grid's 12 falloff-10 cells, with full
-/// distances: 2 passes gave ARI 0.867 / worst 0.762 / 57 parts, 4 passes 0.861 / 0.722 / 59,
-/// unit areas 0.816 / 0.685 / 55; no smoothing (every cell) 0.856 / 0.720 / 114 against unit
-/// areas' 0.863 / 0.746 / 121; and spacing^1 (the area ∝ d², as here) beat d^1 (0.834 / 0.678 /
-/// 51).
+/// after one pass on a sample, so that uniform scans do not pay the passes). On the grid's 12
+/// falloff-10 cells, with full distances: 2 passes gave ARI 0.867 / worst 0.762 / 57 parts, 4
+/// passes 0.861 / 0.722 / 59, unit areas 0.816 / 0.685 / 55; no smoothing (every cell) 0.856 /
+/// 0.720 / 114 against unit areas' 0.863 / 0.746 / 121; and the area ∝ d² (as here) beat ∝ d
+/// (0.834 / 0.678 / 51).
 pub const SMOOTHING_PASSES: usize = 2;
 
 /// `Auto` uses the spacing when the spread (q90/q10 of the estimate after one averaging pass, at
@@ -58,7 +58,7 @@ pub struct PointAreaReport {
     pub asked: PointArea,
     /// `count`, `spacing`, or `mesh` (vertex areas: the option does not apply).
     pub used: &'static str,
-    /// q90/q10 of the smoothed spacing estimate (`None` for a mesh, or with `count`).
+    /// The spread [`SPREAD_AUTO`] reads (`None` for a mesh, or with `count`).
     pub spread: Option<f64>,
 }
 
@@ -67,8 +67,9 @@ pub struct PointAreaReport {
 /// The estimate is each node's mean squared distance to its graph neighbours in its tangent
 /// plane (∝ the area it samples; the full distance where its normal is NaN), averaged
 /// [`SMOOTHING_PASSES`] times with its neighbours'. A node without neighbours keeps area 1.
-/// The full distance let the noise fill the spacing where the sampling is dense: a 10× falloff
-/// at 1M points and 0.3% noise spread only 2.83 (q90/q10).
+/// The tangent plane leaves out the noise along the normal; where the sampling is dense the
+/// noise still widens the 3D neighbourhoods (a 10× falloff at 1M points and 0.3% noise spreads
+/// 2.5–2.9, at lower density or noise 3.3–4.7; with full distances 2.83 after two passes).
 ///
 /// # Complexity
 /// O(E) per pass, parallel over nodes; O(N) for the quantiles (selection). Deterministic.
@@ -137,7 +138,8 @@ pub fn point_areas(
         (s / c as f64) as f32
     };
     // The decision reads one pass at every DECIDE_STRIDE-th node: where it keeps unit areas,
-    // the passes over every node are not paid (they cost 0.09–0.1 s at 1M points).
+    // the passes over every node are not paid (the estimate with its two passes and a sort
+    // cost 0.09–0.1 s at 1M points, the raw pass and this sample 0.04–0.08 s).
     let mut sample: Vec<f32> = (0..n)
         .into_par_iter()
         .step_by(DECIDE_STRIDE)

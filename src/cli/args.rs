@@ -411,9 +411,9 @@ pub struct HierarchyArgs {
     #[arg(long)]
     pub planar: bool,
     /// How points weigh as area (part sizes --s1 and --s2, aggregate areas): auto uses the
-    /// local spacing when the density varies across the scan (the smoothed squared spacing's
-    /// 90th/10th percentile ratio at least 2, as with LiDAR range falloff) and one per point
-    /// otherwise; count and spacing force either. Meshes use their vertex areas. The report's
+    /// local spacing when the density varies across the scan (the squared tangent spacing's
+    /// 90th/10th percentile ratio at least 2 after one pass of neighbour averaging, as with
+    /// LiDAR range falloff; uniform scans give about 1.5) and one per point otherwise; count and spacing force either. Meshes use their vertex areas. The report's
     /// `point_area` says what was used. Default: auto; count with --planar.
     #[arg(long, value_enum)]
     pub point_area: Option<PointAreaArg>,
