@@ -17,6 +17,14 @@ fn iou(mask: &[u32], order: &[u32], truth: &[i32], part: i32) -> f64 {
     inter as f64 / (in_mask.len() + part_n - inter) as f64
 }
 
+/// Scores `seg`'s `label` (mapped back to input order) against per-point `truth`.
+fn label_score(seg: &hagg::pipeline::Segmentation, n: usize, truth: &[i32]) -> hagg::score::Score {
+    let label = hagg::pipeline::int_to_input_order(&seg.features, n, &seg.label);
+    let predicted: Vec<i64> = label.iter().map(|&x| x as i64).collect();
+    let truth: Vec<i64> = truth.iter().map(|&x| x as i64).collect();
+    hagg::score::score(&predicted, &truth, None)
+}
+
 /// Runs `segment` on a scene; returns the best refined IoU per part and the worst straddle (the
 /// smaller share of a feature's mask lying on either side of the junction).
 fn parts_found(parts: &[synthetic::Primitive], n: usize, s2: f64) -> (Vec<f64>, f64) {
@@ -143,10 +151,7 @@ fn relative_boundaries_keep_a_plain_slab_whole_under_salient_seeds() {
         config.features.geom_k = 40;
         config.features.orient = false;
         let seg = segment(&cloud, &config, &NoProgress);
-        let label = hagg::pipeline::int_to_input_order(&seg.features, cloud.len(), &seg.label);
-        let predicted: Vec<i64> = label.iter().map(|&x| x as i64).collect();
-        let truth: Vec<i64> = scene.labels.iter().map(|&x| x as i64).collect();
-        hagg::score::score(&predicted, &truth, None).ari
+        label_score(&seg, cloud.len(), &scene.labels).ari
     };
     let (without, with) = (ari(None), ari(Some(0.5)));
     assert!(
@@ -162,8 +167,8 @@ fn sphere_on_cube_separates_the_sphere() {
     assert!(straddle <= 0.1, "{straddle}");
 }
 
-/// The `label` partition's score against a scene's parts (per input point).
-fn label_score(
+/// Segments a noiseless scene with s2 and `sweeps` boundary sweeps; the `label` score.
+fn snapped_score(
     parts: &[synthetic::Primitive],
     n: usize,
     s2: f64,
@@ -175,12 +180,7 @@ fn label_score(
     config.detect.max_area = s2;
     config.snap.sweeps = sweeps;
     let seg = segment(&cloud, &config, &NoProgress);
-    let mut label = vec![0i64; n];
-    for (s, &i) in seg.features.order.iter().enumerate() {
-        label[i as usize] = i64::from(seg.label[s]);
-    }
-    let truth: Vec<i64> = scene.labels.iter().map(|&t| i64::from(t)).collect();
-    hagg::score::score(&label, &truth, None)
+    label_score(&seg, cloud.len(), &scene.labels)
 }
 
 #[test]
@@ -190,8 +190,8 @@ fn snapping_moves_label_boundaries_onto_the_crease() {
     // sphere's best IoU 0.963 → 0.977; the same scene as `generate sphere-on-cube --seed 3`).
     let parts = synthetic::sphere_on_cube();
     let (off, on) = (
-        label_score(&parts, 40_000, 0.75, 0),
-        label_score(&parts, 40_000, 0.75, 8),
+        snapped_score(&parts, 40_000, 0.75, 0),
+        snapped_score(&parts, 40_000, 0.75, 8),
     );
     let iou = |s: &hagg::score::Score, p: i64| s.parts.iter().find(|e| e.0 == p).unwrap().2;
     assert!(
@@ -661,10 +661,7 @@ fn eight_part_scene_partition() {
         let scene = synthetic::scene(&parts, 100_000, 0.004, seed);
         let cloud = synthetic::to_cloud(&scene.sample, false);
         let seg = segment(&cloud, &SegmentConfig::default(), &NoProgress);
-        let label = hagg::pipeline::int_to_input_order(&seg.features, cloud.len(), &seg.label);
-        let predicted: Vec<i64> = label.iter().map(|&x| x as i64).collect();
-        let truth: Vec<i64> = scene.labels.iter().map(|&x| x as i64).collect();
-        aris.push(hagg::score::score(&predicted, &truth, None).ari);
+        aris.push(label_score(&seg, cloud.len(), &scene.labels).ari);
         let order = &seg.features.order;
         for part in [1, 2] {
             let best = seg
@@ -697,10 +694,7 @@ fn the_tables_legs_are_parts_of_their_own_at_400k() {
     let scene = synthetic::scene(&parts, 400_000, noise, 1);
     let cloud = synthetic::to_cloud(&scene.sample, false);
     let seg = segment(&cloud, &SegmentConfig::default(), &NoProgress);
-    let label = hagg::pipeline::int_to_input_order(&seg.features, cloud.len(), &seg.label);
-    let predicted: Vec<i64> = label.iter().map(|&x| x as i64).collect();
-    let truth: Vec<i64> = scene.labels.iter().map(|&x| x as i64).collect();
-    let score = hagg::score::score(&predicted, &truth, None);
+    let score = label_score(&seg, cloud.len(), &scene.labels);
     let best: Vec<f64> = score.parts.iter().map(|p| p.2).collect();
     assert!(
         score.ari >= 0.97 && best.iter().all(|&b| b >= 0.85),
@@ -721,16 +715,16 @@ fn a_slab_sampled_with_falloff_stays_whole_with_spacing_areas() {
     let noise = 0.0005 * synthetic::scene_diagonal(&parts);
     let scene = synthetic::scene_with(&parts, 25_000, noise, 10.0, 1);
     let cloud = synthetic::to_cloud(&scene.sample, false);
-    let truth: Vec<i64> = scene.labels.iter().map(|&x| x as i64).collect();
     let run = |area: PointArea| {
         let config = SegmentConfig {
             point_area: area,
             ..Default::default()
         };
         let seg = segment(&cloud, &config, &NoProgress);
-        let label = hagg::pipeline::int_to_input_order(&seg.features, cloud.len(), &seg.label);
-        let predicted: Vec<i64> = label.iter().map(|&x| x as i64).collect();
-        (hagg::score::score(&predicted, &truth, None), seg.point_area)
+        (
+            label_score(&seg, cloud.len(), &scene.labels),
+            seg.point_area,
+        )
     };
     let (auto, report) = run(PointArea::Auto);
     assert_eq!(report.used, "spacing", "{report:?}");
@@ -1134,7 +1128,6 @@ fn oriented_normals_keep_the_box_of_the_eight_part_scene_whole() {
     let noise = 0.001 * synthetic::scene_diagonal(&parts);
     let scene = synthetic::scene_with(&parts, 100_000, noise, 1.0, 1);
     let cloud = synthetic::to_cloud(&scene.sample, false);
-    let truth: Vec<i64> = scene.labels.iter().map(|&x| x as i64).collect();
     let run = |orient: bool| {
         let mut config = SegmentConfig::default();
         config.features.orient = orient;
@@ -1142,9 +1135,7 @@ fn oriented_normals_keep_the_box_of_the_eight_part_scene_whole() {
         let seg = segment(&cloud, &config, &NoProgress);
         let expected = if orient { "propagated" } else { "unoriented" };
         assert_eq!(seg.features.report.normal_orientation, expected);
-        let label = hagg::pipeline::int_to_input_order(&seg.features, cloud.len(), &seg.label);
-        let predicted: Vec<i64> = label.iter().map(|&x| x as i64).collect();
-        let s = hagg::score::score(&predicted, &truth, None);
+        let s = label_score(&seg, cloud.len(), &scene.labels);
         (s.ari, s.parts[0].2)
     };
     let (ari, box_iou) = run(true);

@@ -170,14 +170,12 @@ pub fn point_areas(
             .map(|i| smooth(&a, i))
             .collect();
     }
-    // Mean 1 over the nodes with an estimate (a fixed-order sum); the others count once.
+    // Mean 1 over the nodes with an estimate (a fixed-order sum; the sample had some, and the
+    // passes keep them); the others count once.
     let (sum, count) = a
         .iter()
         .filter(|v| v.is_finite())
         .fold((0.0f64, 0usize), |(s, c), &v| (s + f64::from(v), c + 1));
-    if count == 0 {
-        return unit(Some(spread));
-    }
     let mean = sum / count as f64;
     if !(mean > 0.0) {
         return unit(Some(spread));
