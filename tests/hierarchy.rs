@@ -739,6 +739,52 @@ fn a_slab_sampled_with_falloff_stays_whole_with_spacing_areas() {
     assert!(slab < 0.7, "counting points, the slab's best IoU is {slab}");
 }
 
+#[test]
+fn parts_blurred_by_noise_pass_the_energy_test() {
+    // Layout 2 of the issue-4 grid at 25k points and noise 0.3% of its diagonal (`hagg generate
+    // layout --layout 2 -n 25000 --noise 0.003 --seed 1`). The noise blurs the creases, so more
+    // coupling crosses a part's boundary and its Γ rises. With τ_Γ 0.07 (the default) two more
+    // parts are found: ARI 0.736, the first two primitives' best IoU 0.78 and 0.67. With the
+    // spec's 0.05 they merge into the slab (0.07 and 0.05), ARI 0.482.
+    use hagg::extract::detect::{DetectParams, Rule};
+    let parts = synthetic::random_layout(2);
+    let noise = 0.003 * synthetic::scene_diagonal(&parts);
+    let scene = synthetic::scene_with(&parts, 25_000, noise, 1.0, 1);
+    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let run = |config: &SegmentConfig| {
+        let seg = segment(&cloud, config, &NoProgress);
+        let score = label_score(&seg, cloud.len(), &scene.labels);
+        let best = |part: i64| {
+            score
+                .parts
+                .iter()
+                .find(|p| p.0 == part)
+                .map_or(0.0, |p| p.2)
+        };
+        (score.ari, best(1), best(2))
+    };
+    let (ari, first, second) = run(&SegmentConfig::default());
+    assert!(
+        ari >= 0.7 && first >= 0.7 && second >= 0.6,
+        "ARI {ari}, parts 1 and 2: best IoU {first}, {second}"
+    );
+    let spec = SegmentConfig {
+        detect: DetectParams {
+            rule: Rule::Both {
+                gamma: 0.05,
+                contrast: 0.3,
+            },
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let (ari, first, second) = run(&spec);
+    assert!(
+        ari < 0.6 && first < 0.3 && second < 0.3,
+        "with the spec's τ_Γ: ARI {ari}, parts 1 and 2: best IoU {first}, {second}"
+    );
+}
+
 /// A face counts as found at this IoU with one aggregate.
 const FACE_IOU: f64 = 0.8;
 

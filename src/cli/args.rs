@@ -345,8 +345,11 @@ pub struct HierarchyArgs {
     /// τ_Γ: largest saliency energy Γ (boundary coupling over half the internal weight), for a
     /// fine graph of mean degree 22 (the 20-NN graph); scaled by 22 / the graph's mean degree
     /// otherwise (×3.7 on a triangle mesh). The report's `detection_applied` has the value used.
-    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
-    pub max_energy: f64,
+    /// Lower finds fewer parts on clean scans; higher finds parts whose creases noise has blurred,
+    /// and more spurious ones (the spec's 0.05 loses parts at noise 0.3% of a scene's size).
+    /// Default: 0.07; 0.05 with --planar.
+    #[arg(long, allow_negative_numbers = true)]
+    pub max_energy: Option<f64>,
     /// τ_c: largest contrast Γᶜ (mean boundary coupling over mean internal coupling).
     #[arg(long, default_value_t = 0.30, allow_negative_numbers = true)]
     pub max_contrast: f64,
@@ -537,6 +540,24 @@ pub enum RelaxArg {
     /// SWA's weighted average.
     Swa,
 }
+
+impl HierarchyArgs {
+    /// τ_Γ as given, or the default: 0.07, and the spec's 0.05 with --planar (there the blocks
+    /// sweep does not tell them apart, and `building.ply` gives ARI 0.792 with 0.05 against 0.753
+    /// with 0.07: one feature whose Γ lies between them).
+    pub fn max_energy(&self) -> f64 {
+        self.max_energy.unwrap_or(if self.planar {
+            PLANAR_MAX_ENERGY
+        } else {
+            MAX_ENERGY
+        })
+    }
+}
+
+/// The default τ_Γ (see [`HierarchyArgs::max_energy`]; `DetectParams::default` has the figures).
+pub const MAX_ENERGY: f64 = 0.07;
+/// The default τ_Γ with --planar.
+pub const PLANAR_MAX_ENERGY: f64 = 0.05;
 
 /// `hagg segment`.
 #[derive(Debug, clap::Args)]

@@ -235,8 +235,8 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
     check("--delta1", h.delta1 > 0.0 && h.delta1 < 0.5, || {
         format!("{} must lie in (0, 0.5)", h.delta1)
     })?;
-    check("--max-energy", h.max_energy > 0.0, || {
-        format!("{} must be > 0", h.max_energy)
+    check("--max-energy", h.max_energy() > 0.0, || {
+        format!("{} must be > 0", h.max_energy())
     })?;
     let kn_noise = match h.kn_floor.as_deref() {
         None => KnNoise::None,
@@ -389,10 +389,10 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
         detect: detect::DetectParams {
             rule: match h.detect {
                 DetectArg::Both => detect::Rule::Both {
-                    gamma: h.max_energy,
+                    gamma: h.max_energy(),
                     contrast: h.max_contrast,
                 },
-                DetectArg::Gamma => detect::Rule::Gamma(h.max_energy),
+                DetectArg::Gamma => detect::Rule::Gamma(h.max_energy()),
                 DetectArg::Contrast => detect::Rule::Contrast(h.max_contrast),
             },
             min_area: h.s1,

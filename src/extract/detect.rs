@@ -41,10 +41,22 @@ impl Default for DetectParams {
     /// out, while at 0.5 a third of a uniform ground or slab, cut where the coarsest merges fell,
     /// passes as a salient part (its boundary is small for its area). Measured: sweep mean ARI
     /// 0.628 → 0.646, held-out layouts 3–5 at 100k 0.36 / 0.81 / 0.43 → 0.82 / 0.81 / 0.43.
+    ///
+    /// τ_Γ is 0.07 where the spec has 0.05 (2026-12-20). Noise blurs a part's crease, so more of
+    /// the coupling crosses it: on layout 1 at 100k points and noise 0.3% of the scene's size, a
+    /// box's aggregate (IoU 0.87) had Γ 0.20 and Γᶜ 0.27, where parts of clean scenes have Γ
+    /// 0.001–0.004, and was not detected (pieces of the slab beside it: Γ ≥ 0.6, Γᶜ ≥ 0.37; that
+    /// box needs τ_Γ 0.25, and 0.07 finds the parts just above 0.05, such as two of layout 2's at
+    /// 25k points, a test). But a box's side face, bounded by convex creases, can look the same:
+    /// Γ 0.097, Γᶜ 0.259 on the 8-part scene at 400k points and 0.1% noise, a false part from τ_Γ
+    /// 0.1 on (`hagg generate eight-parts -n 100000 --noise 0.00068717 --seed 6`: from 0.08). Issue-4 grid (mean ARI / mean worst / parts found): 0.05 0.886 /
+    /// 0.777 / 121, 0.07 0.903 / 0.790 / 126, 0.1 0.908 / 0.819 / 130, 0.15 0.900 / 0.769 / 135,
+    /// 0.25 0.856 / 0.727 / 134 (the noisiest cells gain most from 0.25, the clean 25k–100k ones
+    /// lose to spurious parts). README has the rest.
     fn default() -> Self {
         DetectParams {
             rule: Rule::Both {
-                gamma: 0.05,
+                gamma: 0.07,
                 contrast: 0.30,
             },
             min_area: 0.01,
