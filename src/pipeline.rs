@@ -748,8 +748,16 @@ pub fn segment(
     }
     laps.lap("similarity");
     // τ_Γ is calibrated for the 20-NN graph's degree; other graphs (meshes) get it rescaled.
+    let degree = fine.mean_degree();
     let detect_params = detect::DetectParams {
-        rule: config.detect.rule.for_degree(fine.mean_degree()),
+        rule: config.detect.rule.for_degree(degree),
+        concave_above: config.detect.concave_above.map(|g| {
+            if degree > 0.0 {
+                g * detect::REFERENCE_DEGREE / degree
+            } else {
+                g
+            }
+        }),
         ..config.detect
     };
     let mut pyramid_config = config.pyramid.clone();
@@ -788,6 +796,42 @@ pub fn segment(
         // The area window is checked on the refined mask too (§2.7).
         if mask < config.detect.min_area || mask > config.detect.max_area {
             continue;
+        }
+        // Above the gate, only a part whose boundary bends concavely (ALGORITHM.md's minima rule;
+        // `detect::boundary_bend`) is kept: noise raises a true part's Γ, and a box's face can
+        // reach the same Γ and Γᶜ, but it is bounded by convex creases.
+        if let Some(above) = detect_params.concave_above {
+            if c.saliency.gamma > above {
+                let l0 = &pyramid.levels[0];
+                let normals = if features.geometry.normals.is_empty() {
+                    &l0.fine_normals[..]
+                } else {
+                    &features.geometry.normals[..]
+                };
+                let mask: Vec<u32> = indicator
+                    .iter()
+                    .filter(|e| e.1 > delta2)
+                    .map(|e| e.0)
+                    .collect();
+                let mut inside = vec![false; l0.len()];
+                for &i in &mask {
+                    inside[i as usize] = true;
+                }
+                let bend = (features.geometry.oriented && normals.len() == l0.len())
+                    .then(|| {
+                        detect::boundary_bend(
+                            &mask,
+                            &inside,
+                            (&l0.coupling.offsets[..], &l0.coupling.cols[..]),
+                            &l0.centroid,
+                            normals,
+                        )
+                    })
+                    .flatten();
+                if !bend.is_some_and(|b| b < 0.0) {
+                    continue;
+                }
+            }
         }
         found.push(partition::Feature {
             id: found.len(),

@@ -741,15 +741,16 @@ fn a_slab_sampled_with_falloff_stays_whole_with_spacing_areas() {
 
 #[test]
 fn parts_blurred_by_noise_pass_the_energy_test() {
-    // Layout 2 of the issue-4 grid at 25k points and noise 0.3% of its diagonal (`hagg generate
-    // layout --layout 2 -n 25000 --noise 0.003 --seed 1`). The noise blurs the creases, so more
-    // coupling crosses a part's boundary and its Γ rises. With τ_Γ 0.07 (the default) two more
-    // parts are found: ARI 0.736, the first two primitives' best IoU 0.78 and 0.67. With the
-    // spec's 0.05 they merge into the slab (0.07 and 0.05), ARI 0.482.
+    // Layout 1 of the issue-4 grid at 100k points and noise 0.3% of its diagonal (`hagg generate
+    // layout --layout 1 -n 100000 --noise 0.003 --seed 1`). The noise blurs the creases, so more
+    // coupling crosses a part's boundary and its Γ rises: a torus (part 3) and a box (part 4)
+    // reach Γ 0.081 and 0.20. With the defaults (τ_Γ 0.25, and above 0.05 a concave boundary)
+    // they are found: ARI 0.905, best IoU 0.93 and 0.84. With the spec's τ_Γ 0.05 they merge
+    // into the slab (0.06 each), ARI 0.621.
     use hagg::extract::detect::{DetectParams, Rule};
-    let parts = synthetic::random_layout(2);
+    let parts = synthetic::random_layout(1);
     let noise = 0.003 * synthetic::scene_diagonal(&parts);
-    let scene = synthetic::scene_with(&parts, 25_000, noise, 1.0, 1);
+    let scene = synthetic::scene_with(&parts, 100_000, noise, 1.0, 1);
     let cloud = synthetic::to_cloud(&scene.sample, false);
     let run = |config: &SegmentConfig| {
         let seg = segment(&cloud, config, &NoProgress);
@@ -761,12 +762,12 @@ fn parts_blurred_by_noise_pass_the_energy_test() {
                 .find(|p| p.0 == part)
                 .map_or(0.0, |p| p.2)
         };
-        (score.ari, best(1), best(2))
+        (score.ari, best(3), best(4))
     };
-    let (ari, first, second) = run(&SegmentConfig::default());
+    let (ari, torus, cube) = run(&SegmentConfig::default());
     assert!(
-        ari >= 0.7 && first >= 0.7 && second >= 0.6,
-        "ARI {ari}, parts 1 and 2: best IoU {first}, {second}"
+        ari >= 0.85 && torus >= 0.8 && cube >= 0.75,
+        "ARI {ari}, parts 3 and 4: best IoU {torus}, {cube}"
     );
     let spec = SegmentConfig {
         detect: DetectParams {
@@ -778,10 +779,10 @@ fn parts_blurred_by_noise_pass_the_energy_test() {
         },
         ..Default::default()
     };
-    let (ari, first, second) = run(&spec);
+    let (ari, torus, cube) = run(&spec);
     assert!(
-        ari < 0.6 && first < 0.3 && second < 0.3,
-        "with the spec's τ_Γ: ARI {ari}, parts 1 and 2: best IoU {first}, {second}"
+        ari < 0.7 && torus < 0.2 && cube < 0.2,
+        "with the spec's τ_Γ: ARI {ari}, parts 3 and 4: best IoU {torus}, {cube}"
     );
 }
 

@@ -36,7 +36,7 @@ pub fn saliency(level: &Level, k: usize) -> Saliency {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Rule {
-    /// Γ < gamma and Γᶜ < contrast (the spec's default: 0.05 and 0.30; hagg's 0.07 and 0.30).
+    /// Γ < gamma and Γᶜ < contrast (the spec's default: 0.05 and 0.30; hagg's 0.25 and 0.30, with a concave boundary above 0.05).
     Both {
         /// τ_Γ.
         gamma: f64,

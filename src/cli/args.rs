@@ -345,11 +345,18 @@ pub struct HierarchyArgs {
     /// τ_Γ: largest saliency energy Γ (boundary coupling over half the internal weight), for a
     /// fine graph of mean degree 22 (the 20-NN graph); scaled by 22 / the graph's mean degree
     /// otherwise (×3.7 on a triangle mesh). The report's `detection_applied` has the value used.
-    /// Lower finds fewer parts on clean scans; higher finds parts whose creases noise has blurred,
-    /// and more spurious ones (the spec's 0.05 loses parts at noise 0.3% of a scene's size).
-    /// Default: 0.07; 0.05 with --planar.
+    /// Lower finds fewer parts; higher finds parts whose creases noise has blurred (the spec's
+    /// 0.05 loses parts at noise 0.3% of a scene's size), and above --concave-above only those
+    /// with a concave boundary. Default: 0.25; 0.05 with --planar.
     #[arg(long, allow_negative_numbers = true)]
     pub max_energy: Option<f64>,
+    /// Parts with Γ above this need a concave boundary: the mean bend of the normals across the
+    /// edges leaving the part must be negative (a part rests on or joins what surrounds it along
+    /// a concave crease; a box's face, bounded by convex creases, is not a part). Needs oriented
+    /// normals; without them such parts are dropped. Scaled with the graph's degree like
+    /// --max-energy; at or above --max-energy it has no effect.
+    #[arg(long, default_value_t = CONCAVE_ABOVE, allow_negative_numbers = true)]
+    pub concave_above: f64,
     /// τ_c: largest contrast Γᶜ (mean boundary coupling over mean internal coupling).
     #[arg(long, default_value_t = 0.30, allow_negative_numbers = true)]
     pub max_contrast: f64,
@@ -542,9 +549,9 @@ pub enum RelaxArg {
 }
 
 impl HierarchyArgs {
-    /// τ_Γ as given, or the default: 0.07, and the spec's 0.05 with --planar (there the blocks
-    /// sweep does not tell them apart, and `building.ply` gives ARI 0.792 with 0.05 against 0.753
-    /// with 0.07: one feature whose Γ lies between them).
+    /// τ_Γ as given, or the default: 0.25 (with the concave-boundary test above 0.05), and the
+    /// spec's 0.05 with --planar, whose normals are unoriented (τ_Γ 0.07 there: the blocks sweep
+    /// the same, `building.ply` 0.792 → 0.753 on one feature whose Γ lies between them).
     pub fn max_energy(&self) -> f64 {
         self.max_energy.unwrap_or(if self.planar {
             PLANAR_MAX_ENERGY
@@ -555,9 +562,11 @@ impl HierarchyArgs {
 }
 
 /// The default τ_Γ (see [`HierarchyArgs::max_energy`]; `DetectParams::default` has the figures).
-pub const MAX_ENERGY: f64 = 0.07;
+pub const MAX_ENERGY: f64 = 0.25;
 /// The default τ_Γ with --planar.
 pub const PLANAR_MAX_ENERGY: f64 = 0.05;
+/// The default --concave-above.
+pub const CONCAVE_ABOVE: f64 = crate::extract::detect::CONCAVE_ABOVE;
 
 /// `hagg segment`.
 #[derive(Debug, clap::Args)]

@@ -398,6 +398,7 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             min_area: h.s1,
             max_area: h.s2,
             max_relative: h.max_relative,
+            concave_above: (h.concave_above < h.max_energy()).then_some(h.concave_above),
         },
         refine: refine::RefineParams {
             delta: h.delta1,

@@ -9,12 +9,34 @@ pub use crate::aggregate::saliency::{Rule, REFERENCE_DEGREE};
 impl DetectParams {
     /// The detection test (rule, area window, relative boundary) as the pyramid applies it:
     /// with `--seeds salient` the aggregates it passes stay seeds.
+    ///
+    /// The pyramid cannot test a boundary's bend (it needs the refined mask), so with
+    /// [`DetectParams::concave_above`] set its τ_Γ is at most that.
     pub fn salient_seeds(&self) -> crate::aggregate::coarsen::SalientSeeds {
+        crate::aggregate::coarsen::SalientSeeds {
+            rule: self.seed_rule(),
+            ..self.test()
+        }
+    }
+
+    /// The test [`detect`] applies to every aggregate (the bend is tested after refinement).
+    fn test(&self) -> crate::aggregate::coarsen::SalientSeeds {
         crate::aggregate::coarsen::SalientSeeds {
             rule: self.rule,
             min_area: self.min_area,
             max_area: self.max_area,
             max_relative: self.max_relative,
+        }
+    }
+
+    fn seed_rule(&self) -> Rule {
+        match (self.rule, self.concave_above) {
+            (Rule::Both { gamma, contrast }, Some(g)) => Rule::Both {
+                gamma: gamma.min(g),
+                contrast,
+            },
+            (Rule::Gamma(gamma), Some(g)) => Rule::Gamma(gamma.min(g)),
+            (rule, _) => rule,
         }
     }
 }
@@ -33,6 +55,11 @@ pub struct DetectParams {
     /// ([`relative_boundary`](crate::aggregate::saliency::relative_boundary)); `None`: no such
     /// condition.
     pub max_relative: Option<f64>,
+    /// Candidates with Γ above this (for the 20-NN graph's degree, scaled like τ_Γ) are kept
+    /// only if their refined mask's boundary bends concavely ([`boundary_bend`] < 0: the minima
+    /// rule), which needs oriented normals (without them such candidates are dropped); `None`:
+    /// no such condition.
+    pub concave_above: Option<f64>,
 }
 
 impl Default for DetectParams {
@@ -42,26 +69,28 @@ impl Default for DetectParams {
     /// passes as a salient part (its boundary is small for its area). Measured: sweep mean ARI
     /// 0.628 → 0.646, held-out layouts 3–5 at 100k 0.36 / 0.81 / 0.43 → 0.82 / 0.81 / 0.43.
     ///
-    /// τ_Γ is 0.07 where the spec has 0.05 (2026-12-20). Noise blurs a part's crease, so more of
-    /// the coupling crosses it: on layout 1 at 100k points and noise 0.3% of the scene's size, a
+    /// τ_Γ is 0.25 where the spec has 0.05, and a part with Γ above 0.05 must have a concave
+    /// boundary ([`DetectParams::concave_above`], 2026-12-20). Noise blurs a part's crease, so
+    /// more coupling crosses it: on layout 1 at 100k points and noise 0.3% of the scene's size, a
     /// box's aggregate (IoU 0.87) had Γ 0.20 and Γᶜ 0.27, where parts of clean scenes have Γ
-    /// 0.001–0.004, and was not detected (pieces of the slab beside it: Γ ≥ 0.6, Γᶜ ≥ 0.37; that
-    /// box needs τ_Γ 0.25, and 0.07 finds the parts just above 0.05, such as two of layout 2's at
-    /// 25k points, a test). But a box's side face, bounded by convex creases, can look the same:
-    /// Γ 0.097, Γᶜ 0.259 on the 8-part scene at 400k points and 0.1% noise, a false part from τ_Γ
-    /// 0.1 on (`hagg generate eight-parts -n 100000 --noise 0.00068717 --seed 6`: from 0.08). Issue-4 grid (mean ARI / mean worst / parts found): 0.05 0.886 /
-    /// 0.777 / 121, 0.07 0.903 / 0.790 / 126, 0.1 0.908 / 0.819 / 130, 0.15 0.900 / 0.769 / 135,
-    /// 0.25 0.856 / 0.727 / 134 (the noisiest cells gain most from 0.25, the clean 25k–100k ones
-    /// lose to spurious parts). README has the rest.
+    /// 0.001–0.004 (pieces of the slab beside it: Γ ≥ 0.6, Γᶜ ≥ 0.37). But a box's side face,
+    /// bounded by convex creases, looks the same to Γ and Γᶜ (0.097, 0.259 on the 8-part scene at
+    /// 400k points and 0.1% noise) and passed from τ_Γ 0.08–0.1 on; its boundary bends convexly
+    /// ([`boundary_bend`] +0.10 to +0.14, the noisy parts −0.03 to −0.04). Issue-4 grid (mean ARI
+    /// / mean worst / parts found; seed 2; held-out layouts): 0.05 0.886 / 0.777 / 121, 0.844 /
+    /// 0.751 / 127, 0.913 / 0.655 / 18; 0.07 0.903 / 0.790 / 126, 0.868 / 0.755 / 130, 0.949 /
+    /// 0.730 / 19; 0.25 with the test 0.928 / 0.837 / 135, 0.918 / 0.805 / 137, 0.893 / 0.729 /
+    /// 18; 0.25 without it 0.856 / 0.727 / 134. README has the rest.
     fn default() -> Self {
         DetectParams {
             rule: Rule::Both {
-                gamma: 0.07,
+                gamma: 0.25,
                 contrast: 0.30,
             },
             min_area: 0.01,
             max_area: 0.3,
             max_relative: None,
+            concave_above: Some(CONCAVE_ABOVE),
         }
     }
 }
@@ -83,7 +112,7 @@ pub struct Candidate {
 /// saliency of all aggregates per level for calibration.
 pub fn detect(pyramid: &Pyramid, params: &DetectParams) -> Vec<Candidate> {
     let total = pyramid.levels[0].total_area();
-    let test = params.salient_seeds();
+    let test = params.test();
     let mut out = Vec::new();
     for (s, level) in pyramid.levels.iter().enumerate().skip(1) {
         let sums = params.max_relative.map(|_| boundary_sums(level));
@@ -101,9 +130,87 @@ pub fn detect(pyramid: &Pyramid, params: &DetectParams) -> Vec<Candidate> {
     out
 }
 
+/// The default [`DetectParams::concave_above`]: the spec's τ_Γ.
+pub const CONCAVE_ABOVE: f64 = 0.05;
+
+/// How a mask's boundary bends, over the fine graph's edges (i, j) leaving it (i in, j out): the
+/// mean of (n_j − n_i)·(x_j − x_i) / |x_j − x_i| with oriented normals, negative where the
+/// boundary is mostly a concave crease (a part resting on or joined to its surroundings),
+/// positive where it is convex (a box's face against its neighbours). `None` without such
+/// edges. `inside` marks the mask's nodes; `rows` is the fine graph (offsets, columns).
+///
+/// Measured (2026-12-20): a box's side faces that pass at τ_Γ 0.1 on the 8-part scene (Γ 0.097
+/// and 0.099) +0.136 and +0.095; layout 1's primitives at 0.3% noise (Γ 0.20 and 0.081) −0.042
+/// and −0.026; clean parts on a slab −0.02 to −0.24.
+///
+/// Complexity: O(edges of the mask).
+pub fn boundary_bend(
+    mask: &[u32],
+    inside: &[bool],
+    (offsets, cols): (&[usize], &[u32]),
+    position: &[[f32; 3]],
+    normals: &[[f32; 3]],
+) -> Option<f64> {
+    let (mut m, mut sum) = (0usize, 0.0f64);
+    for &i in mask {
+        let i = i as usize;
+        for &j in &cols[offsets[i]..offsets[i + 1]] {
+            let j = j as usize;
+            if inside[j] || normals[i][0].is_nan() || normals[j][0].is_nan() {
+                continue;
+            }
+            let d: [f64; 3] = std::array::from_fn(|a| f64::from(position[j][a] - position[i][a]));
+            let len = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if len > 0.0 {
+                sum += (0..3)
+                    .map(|a| f64::from(normals[j][a] - normals[i][a]) * d[a])
+                    .sum::<f64>()
+                    / len;
+                m += 1;
+            }
+        }
+    }
+    (m > 0).then(|| sum / m as f64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_boundary_bends_concavely_where_the_normals_turn_against_the_step() {
+        // Node 0 inside, node 1 one unit along +x outside; node 2 inside too (its edge to 0 does
+        // not leave the mask).
+        let offsets = [0usize, 2, 3, 4];
+        let cols = [1u32, 2, 0, 0];
+        let position = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        let inside = [true, false, true];
+        let up = [0.0f32, 0.0, 1.0];
+        let s = 0.5f32.sqrt();
+        let bend = |n1: [f32; 3]| {
+            boundary_bend(
+                &[0, 2],
+                &inside,
+                (&offsets, &cols),
+                &position,
+                &[up, n1, up],
+            )
+        };
+        // Outward normals of a ridge turn along the step (convex): +; of a valley, against it.
+        assert!(bend([s, 0.0, s]).unwrap() > 0.5);
+        assert!(bend([-s, 0.0, s]).unwrap() < -0.5);
+        assert_eq!(bend(up), Some(0.0));
+        assert_eq!(
+            boundary_bend(
+                &[0, 1, 2],
+                &[true; 3],
+                (&offsets, &cols),
+                &position,
+                &[up; 3]
+            ),
+            None
+        );
+    }
 
     #[test]
     fn the_energy_threshold_follows_the_graph_degree() {
