@@ -751,13 +751,10 @@ pub fn segment(
     let degree = fine.mean_degree();
     let detect_params = detect::DetectParams {
         rule: config.detect.rule.for_degree(degree),
-        concave_above: config.detect.concave_above.map(|g| {
-            if degree > 0.0 {
-                g * detect::REFERENCE_DEGREE / degree
-            } else {
-                g
-            }
-        }),
+        concave_above: config
+            .detect
+            .concave_above
+            .map(|g| g * detect::degree_scale(degree)),
         ..config.detect
     };
     let mut pyramid_config = config.pyramid.clone();
@@ -785,6 +782,12 @@ pub fn segment(
             )
         })
         .collect();
+    // The normals, wherever the pyramid left them (it moves them in when a factor reads them).
+    let normals = if features.geometry.normals.is_empty() {
+        &pyramid.levels[0].fine_normals[..]
+    } else {
+        &features.geometry.normals[..]
+    };
     let mut found = Vec::new();
     for (c, indicator) in refined {
         let area: f64 = indicator
@@ -797,41 +800,16 @@ pub fn segment(
         if mask < config.detect.min_area || mask > config.detect.max_area {
             continue;
         }
-        // Above the gate, only a part whose boundary bends concavely (ALGORITHM.md's minima rule;
-        // `detect::boundary_bend`) is kept: noise raises a true part's Γ, and a box's face can
-        // reach the same Γ and Γᶜ, but it is bounded by convex creases.
-        if let Some(above) = detect_params.concave_above {
-            if c.saliency.gamma > above {
-                let l0 = &pyramid.levels[0];
-                let normals = if features.geometry.normals.is_empty() {
-                    &l0.fine_normals[..]
-                } else {
-                    &features.geometry.normals[..]
-                };
-                let mask: Vec<u32> = indicator
-                    .iter()
-                    .filter(|e| e.1 > delta2)
-                    .map(|e| e.0)
-                    .collect();
-                let mut inside = vec![false; l0.len()];
-                for &i in &mask {
-                    inside[i as usize] = true;
-                }
-                let bend = (features.geometry.oriented && normals.len() == l0.len())
-                    .then(|| {
-                        detect::boundary_bend(
-                            &mask,
-                            &inside,
-                            (&l0.coupling.offsets[..], &l0.coupling.cols[..]),
-                            &l0.centroid,
-                            normals,
-                        )
-                    })
-                    .flatten();
-                if !bend.is_some_and(|b| b < 0.0) {
-                    continue;
-                }
-            }
+        // Above the gate, only a part whose boundary bends concavely (ALGORITHM.md's minima rule)
+        // is kept: noise raises a true part's Γ, and a box's face can reach the same Γ and Γᶜ,
+        // but it is bounded by convex creases.
+        let oriented = features.geometry.oriented.then_some(normals);
+        if detect_params
+            .concave_above
+            .is_some_and(|above| c.saliency.gamma > above)
+            && !detect::bends_concavely(&pyramid.levels[0], &indicator, delta2, oriented)
+        {
+            continue;
         }
         found.push(partition::Feature {
             id: found.len(),
@@ -848,12 +826,6 @@ pub fn segment(
     // `label` with connected rest pieces or planes reads the fine graph, the couplings' last
     // use; the other outputs need P only.
     let mut plane_merge = None;
-    // The normals, wherever the pyramid left them (it moves them in when a factor reads them).
-    let normals = if features.geometry.normals.is_empty() {
-        &pyramid.levels[0].fine_normals[..]
-    } else {
-        &features.geometry.normals[..]
-    };
     let graph_label = match config.rest {
         partition::Rest::Aggregates => None,
         partition::Rest::Connected => {

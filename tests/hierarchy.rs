@@ -17,6 +17,35 @@ fn iou(mask: &[u32], order: &[u32], truth: &[i32], part: i32) -> f64 {
     inter as f64 / (in_mask.len() + part_n - inter) as f64
 }
 
+/// A scene as the issue-4 grid makes it (`hagg generate … --noise σ --falloff F --seed s`): σ as
+/// a fraction of the scene's diagonal; the scene and its cloud (no normals).
+fn grid_scene(
+    parts: &[synthetic::Primitive],
+    n: usize,
+    noise: f64,
+    falloff: f64,
+    seed: u64,
+) -> (synthetic::Scene, hagg::cloud::PointCloud) {
+    let scene = synthetic::scene_with(
+        parts,
+        n,
+        noise * synthetic::scene_diagonal(parts),
+        falloff,
+        seed,
+    );
+    let cloud = synthetic::to_cloud(&scene.sample, false);
+    (scene, cloud)
+}
+
+/// A ground-truth part's best IoU in `score` (0 if the truth has no such part).
+fn best_iou(score: &hagg::score::Score, part: i64) -> f64 {
+    score
+        .parts
+        .iter()
+        .find(|p| p.0 == part)
+        .map_or(0.0, |p| p.2)
+}
+
 /// Scores `seg`'s `label` (mapped back to input order) against per-point `truth`.
 fn label_score(seg: &hagg::pipeline::Segmentation, n: usize, truth: &[i32]) -> hagg::score::Score {
     let label = hagg::pipeline::int_to_input_order(&seg.features, n, &seg.label);
@@ -132,9 +161,7 @@ fn relative_boundaries_keep_a_plain_slab_whole_under_salient_seeds() {
     use hagg::aggregate::coarsen::SeedRule;
     use hagg::aggregate::stats::ShapeFactors;
     let parts = synthetic::random_layout(5);
-    let noise = 0.0005 * synthetic::scene_diagonal(&parts);
-    let scene = synthetic::scene_with(&parts, 100_000, noise, 1.0, 2);
-    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let (scene, cloud) = grid_scene(&parts, 100_000, 0.0005, 1.0, 2);
     let ari = |max_relative: Option<f64>| {
         let mut config = SegmentConfig::default();
         let shape = ShapeFactors {
@@ -712,9 +739,7 @@ fn a_slab_sampled_with_falloff_stays_whole_with_spacing_areas() {
     // ≥ 2) the slab stays whole: 0.96, ARI 0.93.
     use hagg::aggregate::area::PointArea;
     let parts = synthetic::random_layout(2);
-    let noise = 0.0005 * synthetic::scene_diagonal(&parts);
-    let scene = synthetic::scene_with(&parts, 25_000, noise, 10.0, 1);
-    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let (scene, cloud) = grid_scene(&parts, 25_000, 0.0005, 10.0, 1);
     let run = |area: PointArea| {
         let config = SegmentConfig {
             point_area: area,
@@ -728,14 +753,14 @@ fn a_slab_sampled_with_falloff_stays_whole_with_spacing_areas() {
     };
     let (auto, report) = run(PointArea::Auto);
     assert_eq!(report.used, "spacing", "{report:?}");
-    let slab = auto.parts.iter().find(|p| p.0 == 0).map_or(0.0, |p| p.2);
+    let slab = best_iou(&auto, 0);
     assert!(
         auto.ari >= 0.9 && slab >= 0.9,
         "ARI {}, slab's best IoU {slab}",
         auto.ari
     );
     let (count, _) = run(PointArea::Count);
-    let slab = count.parts.iter().find(|p| p.0 == 0).map_or(0.0, |p| p.2);
+    let slab = best_iou(&count, 0);
     assert!(slab < 0.7, "counting points, the slab's best IoU is {slab}");
 }
 
@@ -749,20 +774,11 @@ fn parts_blurred_by_noise_pass_the_energy_test() {
     // into the slab (0.06 each), ARI 0.621.
     use hagg::extract::detect::{DetectParams, Rule};
     let parts = synthetic::random_layout(1);
-    let noise = 0.003 * synthetic::scene_diagonal(&parts);
-    let scene = synthetic::scene_with(&parts, 100_000, noise, 1.0, 1);
-    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let (scene, cloud) = grid_scene(&parts, 100_000, 0.003, 1.0, 1);
     let run = |config: &SegmentConfig| {
         let seg = segment(&cloud, config, &NoProgress);
         let score = label_score(&seg, cloud.len(), &scene.labels);
-        let best = |part: i64| {
-            score
-                .parts
-                .iter()
-                .find(|p| p.0 == part)
-                .map_or(0.0, |p| p.2)
-        };
-        (score.ari, best(3), best(4))
+        (score.ari, best_iou(&score, 3), best_iou(&score, 4))
     };
     let (ari, torus, cube) = run(&SegmentConfig::default());
     assert!(
@@ -1126,9 +1142,7 @@ fn planar_blocks_are_split_into_their_faces() {
     use hagg::extract::partition::Rest;
     for layout in [1, 2] {
         let parts = synthetic::random_blocks(layout);
-        let noise = 0.001 * synthetic::scene_diagonal(&parts);
-        let scene = synthetic::scene_with(&parts, 100_000, noise, 1.0, 1);
-        let cloud = synthetic::to_cloud(&scene.sample, false);
+        let (scene, cloud) = grid_scene(&parts, 100_000, 0.001, 1.0, 1);
         let truth: Vec<i64> = scene.faces.iter().map(|&x| x as i64).collect();
         let run = |rest: Rest| {
             let mut config = SegmentConfig::default();
@@ -1172,9 +1186,7 @@ fn planar_blocks_are_split_into_their_faces() {
 #[test]
 fn oriented_normals_keep_the_box_of_the_eight_part_scene_whole() {
     let parts = synthetic::eight_parts();
-    let noise = 0.001 * synthetic::scene_diagonal(&parts);
-    let scene = synthetic::scene_with(&parts, 100_000, noise, 1.0, 1);
-    let cloud = synthetic::to_cloud(&scene.sample, false);
+    let (scene, cloud) = grid_scene(&parts, 100_000, 0.001, 1.0, 1);
     let run = |orient: bool| {
         let mut config = SegmentConfig::default();
         config.features.orient = orient;

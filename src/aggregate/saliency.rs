@@ -32,11 +32,22 @@ pub fn saliency(level: &Level, k: usize) -> Saliency {
     Saliency { gamma, contrast }
 }
 
+/// The factor a Γ threshold calibrated on the 20-NN graph takes on a graph of this mean degree
+/// ([`REFERENCE_DEGREE`] / `mean_degree`; 1 for an empty graph).
+pub fn degree_scale(mean_degree: f64) -> f64 {
+    if mean_degree > 0.0 {
+        REFERENCE_DEGREE / mean_degree
+    } else {
+        1.0
+    }
+}
+
 /// The energy condition.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Rule {
-    /// Γ < gamma and Γᶜ < contrast (the spec's default: 0.05 and 0.30; hagg's 0.25 and 0.30, with a concave boundary above 0.05).
+    /// Γ < gamma and Γᶜ < contrast (the spec's default: 0.05 and 0.30; hagg's 0.25 and 0.30,
+    /// with a concave boundary above 0.05).
     Both {
         /// τ_Γ.
         gamma: f64,
@@ -59,11 +70,7 @@ impl Rule {
     /// graph (degree 6) the legs, trunk and ears sit at Γ 0.09–0.2, on the 20-NN graph of the same
     /// vertices at 0.02–0.07, and the unscaled 0.05 detected nothing on any of the three meshes.
     pub fn for_degree(self, mean_degree: f64) -> Rule {
-        let scale = if mean_degree > 0.0 {
-            REFERENCE_DEGREE / mean_degree
-        } else {
-            1.0
-        };
+        let scale = degree_scale(mean_degree);
         match self {
             Rule::Both { gamma, contrast } => Rule::Both {
                 gamma: gamma * scale,

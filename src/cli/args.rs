@@ -562,7 +562,7 @@ impl HierarchyArgs {
 }
 
 /// The default τ_Γ (see [`HierarchyArgs::max_energy`]; `DetectParams::default` has the figures).
-pub const MAX_ENERGY: f64 = 0.25;
+pub const MAX_ENERGY: f64 = crate::extract::detect::MAX_ENERGY;
 /// The default τ_Γ with --planar.
 pub const PLANAR_MAX_ENERGY: f64 = 0.05;
 /// The default --concave-above.

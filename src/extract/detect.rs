@@ -1,10 +1,11 @@
 //! Salient-aggregate detection (ALGORITHM.md §2.7).
 
+use crate::aggregate::level::Level;
 use crate::aggregate::saliency::{boundary_sums, Saliency};
 use crate::aggregate::Pyramid;
 // The energy condition lives beside Γ and Γᶜ, so detection and the pyramid's salient seeds share
 // one test; it is part of detection's API.
-pub use crate::aggregate::saliency::{Rule, REFERENCE_DEGREE};
+pub use crate::aggregate::saliency::{degree_scale, Rule, REFERENCE_DEGREE};
 
 impl DetectParams {
     /// The detection test (rule, area window, relative boundary) as the pyramid applies it:
@@ -84,7 +85,7 @@ impl Default for DetectParams {
     fn default() -> Self {
         DetectParams {
             rule: Rule::Both {
-                gamma: 0.25,
+                gamma: MAX_ENERGY,
                 contrast: 0.30,
             },
             min_area: 0.01,
@@ -130,8 +131,38 @@ pub fn detect(pyramid: &Pyramid, params: &DetectParams) -> Vec<Candidate> {
     out
 }
 
+/// The default τ_Γ (see [`DetectParams::default`]).
+pub const MAX_ENERGY: f64 = 0.25;
+
 /// The default [`DetectParams::concave_above`]: the spec's τ_Γ.
 pub const CONCAVE_ABOVE: f64 = 0.05;
+
+/// Whether a refined feature (its `indicator`, the mask being the nodes above `delta2`) meets
+/// its surroundings along a concave boundary: [`boundary_bend`] < 0 over `fine`'s graph. False
+/// without oriented normals (`normals` `None`, or not one per node) or without boundary edges.
+///
+/// Complexity: O(N) for the membership marks, O(edges of the mask) for the bend.
+pub fn bends_concavely(
+    fine: &Level,
+    indicator: &[(u32, f64)],
+    delta2: f64,
+    normals: Option<&[[f32; 3]]>,
+) -> bool {
+    let Some(normals) = normals.filter(|n| n.len() == fine.len()) else {
+        return false;
+    };
+    let mask: Vec<u32> = indicator
+        .iter()
+        .filter(|e| e.1 > delta2)
+        .map(|e| e.0)
+        .collect();
+    let mut inside = vec![false; fine.len()];
+    for &i in &mask {
+        inside[i as usize] = true;
+    }
+    let rows = (&fine.coupling.offsets[..], &fine.coupling.cols[..]);
+    boundary_bend(&mask, &inside, rows, &fine.centroid, normals).is_some_and(|b| b < 0.0)
+}
 
 /// How a mask's boundary bends, over the fine graph's edges (i, j) leaving it (i in, j out): the
 /// mean of (n_j − n_i)·(x_j − x_i) / |x_j − x_i| with oriented normals, negative where the
