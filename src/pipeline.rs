@@ -788,26 +788,42 @@ pub fn segment(
     } else {
         &features.geometry.normals[..]
     };
-    let mut found = Vec::new();
-    for (c, indicator) in refined {
+    let gated = |c: &detect::Candidate| {
+        detect_params
+            .concave_above
+            .is_some_and(|above| c.saliency.gamma > above)
+    };
+    // The refined masks' area fractions; the area window is checked on them too (§2.7).
+    let mask_fraction = |indicator: &[(u32, f64)]| {
         let area: f64 = indicator
             .iter()
             .filter(|e| e.1 > delta2)
             .map(|e| pyramid.levels[0].area_at(e.0 as usize))
             .sum();
-        let mask = area / total;
-        // The area window is checked on the refined mask too (§2.7).
-        if mask < config.detect.min_area || mask > config.detect.max_area {
+        area / total
+    };
+    let in_window = |mask: f64| mask >= config.detect.min_area && mask <= config.detect.max_area;
+    // The masks of the parts found below the gate, for the containment test below.
+    let plain: Vec<Vec<u32>> = refined
+        .iter()
+        .filter(|(c, ind)| !gated(c) && in_window(mask_fraction(ind)))
+        .map(|(_, ind)| ind.iter().filter(|e| e.1 > delta2).map(|e| e.0).collect())
+        .collect();
+    let mut found = Vec::new();
+    for (c, indicator) in refined {
+        let mask = mask_fraction(&indicator);
+        if !in_window(mask) {
             continue;
         }
         // Above the gate, only a part whose boundary bends concavely (ALGORITHM.md's minima rule)
         // is kept: noise raises a true part's Γ, and a box's face can reach the same Γ and Γᶜ,
-        // but it is bounded by convex creases.
+        // but it is bounded by convex creases. Nor one that holds a part found below the gate:
+        // that is the part with some of the ground around it, and the ground's boundary against
+        // the neighbouring parts' feet bends concavely too.
         let oriented = features.geometry.oriented.then_some(normals);
-        if detect_params
-            .concave_above
-            .is_some_and(|above| c.saliency.gamma > above)
-            && !detect::bends_concavely(&pyramid.levels[0], &indicator, delta2, oriented)
+        if gated(&c)
+            && (!detect::bends_concavely(&pyramid.levels[0], &indicator, delta2, oriented)
+                || detect::holds_any(&indicator, delta2, &plain))
         {
             continue;
         }

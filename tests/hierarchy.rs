@@ -802,6 +802,26 @@ fn parts_blurred_by_noise_pass_the_energy_test() {
     );
 }
 
+#[test]
+fn the_ground_around_a_found_part_is_not_a_part() {
+    // Layout 2 of the issue-4 grid at 100k points and noise 0.05% of its diagonal (`hagg
+    // generate layout --layout 2 -n 100000 --noise 0.0005 --seed 1`). Its parts have Γ ≤ 0.003,
+    // but an aggregate of one of them with the slab around it (Γ 0.17, above the gate) bends
+    // concavely where the ground meets the neighbouring parts' feet; it holds a part found
+    // below the gate, so it is dropped. Before that rule: ARI 0.661, the slab's best IoU 0.79
+    // (now 0.969 and 0.99).
+    let parts = synthetic::random_layout(2);
+    let (scene, cloud) = grid_scene(&parts, 100_000, 0.0005, 1.0, 1);
+    let seg = segment(&cloud, &SegmentConfig::default(), &NoProgress);
+    let score = label_score(&seg, cloud.len(), &scene.labels);
+    let slab = best_iou(&score, 0);
+    assert!(
+        score.ari >= 0.9 && slab >= 0.95,
+        "ARI {}, the slab's best IoU {slab}",
+        score.ari
+    );
+}
+
 /// A face counts as found at this IoU with one aggregate.
 const FACE_IOU: f64 = 0.8;
 

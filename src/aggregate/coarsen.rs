@@ -105,6 +105,20 @@ impl SalientSeeds {
 /// to 0.54 / 0.25; with 4 and salient seeds (`--seeds salient`) the snowman's sphere is found
 /// again (grid 0.849 / 0.764 / 112) but the sphere on the cube falls to 0.29. So 6 stays the
 /// default and the others are an option for speed and memory.
+///
+/// Measured again 2026-12-20 under that day's detection (τ_Γ 0.25 with the concave-boundary
+/// test), m_P 6 → 4 → 3: grid 0.928 / 0.837 / 135 → 0.912 / 0.841 / 128 → 0.919 / 0.835 / 132;
+/// seed 2 0.918 / 0.805 / 137 → 0.921 / 0.797 / 131 → 0.919 / 0.828 / 132; held-out 0.893 /
+/// 0.729 / 18 → 0.951 / 0.909 / 19 → 0.954 / 0.926 / 20; blocks (`--planar`) 0.937 / 0.897 /
+/// 573 → 0.907 / 0.896 / 550 → 0.904 / 0.894 / 547. With 3 the mean ARI over the 153 scenes is
+/// the same (0.921), the worst cases better, 6 fewer parts found, and at 1M points `segment`
+/// against `features` 2.07× → 1.67× cold, 2.11× → 1.87× warm, peak 626 → 544 MB
+/// (`scripts/ratio.sh`). But the snowman's large sphere is still not a feature with 3 or 4
+/// (its `label` is right, 0.988), which ALGORITHM.md §10 check 1a requires. 3 at the first
+/// step only and 6 above (an experiment, not an option) keeps the sphere but scores worse on the
+/// grid (0.908 / 0.838 / 130) for the same speed (1M: 5.17–5.42 s against 5.09–5.41 s with 3
+/// everywhere and 6.22–6.37 s with 6, a slow host), and as the library's default it moved seven
+/// tests (among them the 400k table, whose top split: IoU 0.39).
 pub const INTERP_MAX: usize = 6;
 
 impl Default for CoarsenParams {

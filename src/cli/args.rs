@@ -353,8 +353,9 @@ pub struct HierarchyArgs {
     /// Parts with Γ above this need a concave boundary: the mean bend of the normals across the
     /// edges leaving the part must be negative (a part rests on or joins what surrounds it along
     /// a concave crease; a box's face, bounded by convex creases, is not a part). Needs oriented
-    /// normals; without them such parts are dropped. Scaled with the graph's degree like
-    /// --max-energy; at or above --max-energy it has no effect.
+    /// normals; without them such parts are dropped. Nor may such a part hold nine tenths of a
+    /// part found below this Γ (that is the part with some ground around it). Scaled with the
+    /// graph's degree like --max-energy; at or above --max-energy it has no effect.
     #[arg(long, default_value_t = CONCAVE_ABOVE, allow_negative_numbers = true)]
     pub concave_above: f64,
     /// τ_c: largest contrast Γᶜ (mean boundary coupling over mean internal coupling).

@@ -58,8 +58,8 @@ pub struct DetectParams {
     pub max_relative: Option<f64>,
     /// Candidates with Γ above this (for the 20-NN graph's degree, scaled like τ_Γ) are kept
     /// only if their refined mask's boundary bends concavely ([`boundary_bend`] < 0: the minima
-    /// rule), which needs oriented normals (without them such candidates are dropped); `None`:
-    /// no such condition.
+    /// rule), which needs oriented normals (without them such candidates are dropped), and the
+    /// mask holds no part found below it ([`holds_any`]); `None`: no such condition.
     pub concave_above: Option<f64>,
 }
 
@@ -81,7 +81,9 @@ impl Default for DetectParams {
     /// / mean worst / parts found; seed 2; held-out layouts): 0.05 0.886 / 0.777 / 121, 0.844 /
     /// 0.751 / 127, 0.913 / 0.655 / 18; 0.07 0.903 / 0.790 / 126, 0.868 / 0.755 / 130, 0.949 /
     /// 0.730 / 19; 0.25 with the test 0.928 / 0.837 / 135, 0.918 / 0.805 / 137, 0.893 / 0.729 /
-    /// 18; 0.25 without it 0.856 / 0.727 / 134. README has the rest.
+    /// 18; 0.25 without it 0.856 / 0.727 / 134. With the holding rule too ([`holds_any`],
+    /// later that day): 0.929 / 0.862 / 138, 0.931 / 0.832 / 138, 0.949 / 0.729 / 19. README has
+    /// the rest.
     fn default() -> Self {
         DetectParams {
             rule: Rule::Both {
@@ -164,6 +166,36 @@ pub fn bends_concavely(
     boundary_bend(&mask, &inside, rows, &fine.centroid, normals).is_some_and(|b| b < 0.0)
 }
 
+/// Whether the refined mask of `indicator` (nodes above `delta2`, ascending) holds most of one
+/// of `masks` (sorted node lists): at least [`HOLDS_WITHIN`] of its nodes.
+///
+/// `pipeline::segment` drops a candidate above [`DetectParams::concave_above`] that holds a part
+/// found below it (Γ at most that, in the area window): it is that part with some of the ground
+/// around it, and where the ground meets the neighbouring parts' feet its boundary bends
+/// concavely, so the bend test passes it. Measured 2026-12-20: on layout 2 at 100k points and
+/// 0.05% noise the parts have Γ ≤ 0.003 and such an aggregate Γ 0.17 (17,845 points, the
+/// slab's best IoU 0.79 → 0.99, ARI 0.661 → 0.969); the held-out layout 3 at 0.1% the same with
+/// Γ 0.21 (0.780 → 0.948). Over the candidates above the gate on the 25k and 100k scenes of the
+/// sweep that pass the bend test, it drops 7 of those with IoU < 0.5 against every part and 19
+/// with IoU ≥ 0.8, each of the latter a part found again at a coarser level.
+pub fn holds_any(indicator: &[(u32, f64)], delta2: f64, masks: &[Vec<u32>]) -> bool {
+    masks.iter().any(|m| {
+        let (mut x, mut common) = (0, 0usize);
+        for &i in m {
+            while x < indicator.len() && indicator[x].0 < i {
+                x += 1;
+            }
+            if x < indicator.len() && indicator[x].0 == i && indicator[x].1 > delta2 {
+                common += 1;
+            }
+        }
+        !m.is_empty() && common as f64 >= HOLDS_WITHIN * m.len() as f64
+    })
+}
+
+/// The share of a part's mask that a candidate must hold to hold it ([`holds_any`]).
+pub const HOLDS_WITHIN: f64 = 0.9;
+
 /// How a mask's boundary bends, over the fine graph's edges (i, j) leaving it (i in, j out): the
 /// mean of (n_j − n_i)·(x_j − x_i) / |x_j − x_i| with oriented normals, negative where the
 /// boundary is mostly a concave crease (a part resting on or joined to its surroundings),
@@ -207,6 +239,20 @@ pub fn boundary_bend(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_mask_holds_a_part_when_nine_tenths_of_it_lie_above_delta2() {
+        // Nodes 0..20 at u 1, except node 5 at 0.5 (below δ2 = 0.85: not in the mask).
+        let indicator: Vec<(u32, f64)> = (0..20)
+            .map(|i| (i, if i == 5 { 0.5 } else { 1.0 }))
+            .collect();
+        let part: Vec<u32> = (0..10).collect();
+        assert!(holds_any(&indicator, 0.85, &[part]), "9 of 10 nodes held");
+        let part: Vec<u32> = (0..5).chain(25..27).collect();
+        assert!(!holds_any(&indicator, 0.85, &[part]), "5 of 7 nodes held");
+        let (half, empty): (Vec<u32>, Vec<u32>) = ((15..25).collect(), Vec::new());
+        assert!(!holds_any(&indicator, 0.85, &[half, empty]));
+    }
 
     #[test]
     fn a_boundary_bends_concavely_where_the_normals_turn_against_the_step() {
