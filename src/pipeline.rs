@@ -755,6 +755,10 @@ pub fn segment(
             .detect
             .concave_above
             .map(|g| g * detect::degree_scale(degree)),
+        concave_large: config
+            .detect
+            .concave_large
+            .map(|(a, g)| (a, g * detect::degree_scale(degree))),
         ..config.detect
     };
     let mut pyramid_config = config.pyramid.clone();
@@ -788,11 +792,7 @@ pub fn segment(
     } else {
         &features.geometry.normals[..]
     };
-    let gated = |c: &detect::Candidate| {
-        detect_params
-            .concave_above
-            .is_some_and(|above| c.saliency.gamma > above)
-    };
+    let gated = |c: &detect::Candidate| detect_params.gated(c.saliency.gamma, c.area_fraction);
     // The refined masks' area fractions; the area window is checked on them too (§2.7).
     let mask_fraction = |indicator: &[(u32, f64)]| {
         let area: f64 = indicator

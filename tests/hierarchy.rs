@@ -626,6 +626,7 @@ fn bad_hierarchy_parameters_are_refused() {
         (vec!["--delta1", "0.7"], "--delta1"),
         (vec!["--theta", "0"], "--theta"),
         (vec!["--interp-max", "0"], "--interp-max"),
+        (vec!["--concave-large", "1.5"], "--concave-large"),
         (vec!["--snap-nu", "0"], "--snap-nu"),
         (vec!["--planar", "--rescale", "none"], "--planar"),
         (vec!["--nu-r", "-2"], "--nu-r"),
@@ -736,15 +737,18 @@ fn a_slab_sampled_with_falloff_stays_whole_with_spacing_areas() {
     // 10× across it (`hagg generate layout --layout 2 -n 25000 --noise 0.0005 --falloff 10`).
     // Counting points as area, the slab's dense near half weighs as a part: the slab's best IoU
     // 0.56, ARI 0.499. With areas from the spacing (`--point-area auto` picks them: the spread is
-    // ≥ 2) the slab stays whole: 0.96, ARI 0.93.
+    // ≥ 2) the slab stays whole: 0.96, ARI 0.93. (The boundary test for large parts,
+    // `DetectParams::concave_large`, also drops the half slab, so the comparison runs without
+    // it: with it, counting points gives 0.96 too.)
     use hagg::aggregate::area::PointArea;
     let parts = synthetic::random_layout(2);
     let (scene, cloud) = grid_scene(&parts, 25_000, 0.0005, 10.0, 1);
     let run = |area: PointArea| {
-        let config = SegmentConfig {
+        let mut config = SegmentConfig {
             point_area: area,
             ..Default::default()
         };
+        config.detect.concave_large = None;
         let seg = segment(&cloud, &config, &NoProgress);
         (
             label_score(&seg, cloud.len(), &scene.labels),
@@ -820,6 +824,28 @@ fn the_ground_around_a_found_part_is_not_a_part() {
         "ARI {}, the slab's best IoU {slab}",
         score.ari
     );
+}
+
+#[test]
+fn a_large_face_bounded_by_convex_creases_is_not_a_part() {
+    // The 8-part scene at 400k points, noise 0.05% of its diagonal, seed 2 (`hagg generate
+    // eight-parts -n 400000 --noise 0.0005 --seed 2`): the slab's bottom face, 16% of the
+    // surface, has Γ 0.016 (below the gate) and cut the slab. Over a tenth of the surface a
+    // candidate takes the boundary tests from Γ 0.01 (`DetectParams::concave_large`), and the
+    // face, bounded by convex creases, fails: ARI 0.988 against 0.679 without.
+    let parts = synthetic::eight_parts();
+    let (scene, cloud) = grid_scene(&parts, 400_000, 0.0005, 1.0, 2);
+    let run = |config: &SegmentConfig| {
+        let seg = segment(&cloud, config, &NoProgress);
+        let score = label_score(&seg, cloud.len(), &scene.labels);
+        (score.ari, best_iou(&score, 0))
+    };
+    let (ari, slab) = run(&SegmentConfig::default());
+    assert!(ari >= 0.95 && slab >= 0.95, "ARI {ari}, slab {slab}");
+    let mut without = SegmentConfig::default();
+    without.detect.concave_large = None;
+    let (ari, slab) = run(&without);
+    assert!(ari < 0.8 && slab < 0.8, "without: ARI {ari}, slab {slab}");
 }
 
 /// A face counts as found at this IoU with one aggregate.
@@ -1202,7 +1228,9 @@ fn planar_blocks_are_split_into_their_faces() {
 /// unoriented normals, whose convexity is compared edge by edge and is a coin flip on noisy flat
 /// faces, leave it merged with its surroundings (measured box IoU 0.99 against 0.85). With the
 /// tree-only propagation of 2026-12-15 the paper's sign test (`--convex-tolerance 0`) lost it
-/// too (0.85); with the anchored orientation it keeps it (0.99).
+/// too (0.85); with the anchored orientation it keeps it (0.99). Both runs without the boundary
+/// test for large parts (`DetectParams::concave_large`), which drops the merged aggregate where
+/// the normals are unoriented (0.99 then) and would hide the similarity's difference.
 #[test]
 fn oriented_normals_keep_the_box_of_the_eight_part_scene_whole() {
     let parts = synthetic::eight_parts();
@@ -1211,6 +1239,7 @@ fn oriented_normals_keep_the_box_of_the_eight_part_scene_whole() {
         let mut config = SegmentConfig::default();
         config.features.orient = orient;
         config.pyramid.rescale = config.pyramid.rescale.without_concavity();
+        config.detect.concave_large = None;
         let seg = segment(&cloud, &config, &NoProgress);
         let expected = if orient { "propagated" } else { "unoriented" };
         assert_eq!(seg.features.report.normal_orientation, expected);

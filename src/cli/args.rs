@@ -358,6 +358,12 @@ pub struct HierarchyArgs {
     /// graph's degree like --max-energy; at or above --max-energy it has no effect.
     #[arg(long, default_value_t = CONCAVE_ABOVE, allow_negative_numbers = true)]
     pub concave_above: f64,
+    /// Parts covering more than this fraction of the surface need the same concave boundary
+    /// from Γ 0.01 on: a face of the scene (a slab's bottom, a wall) can pass the energy test
+    /// with a small Γ but meets its surroundings along convex creases only. At or above --s2
+    /// it has no effect, nor with --planar.
+    #[arg(long, default_value_t = CONCAVE_LARGE, allow_negative_numbers = true, value_name = "A")]
+    pub concave_large: f64,
     /// τ_c: largest contrast Γᶜ (mean boundary coupling over mean internal coupling).
     #[arg(long, default_value_t = 0.30, allow_negative_numbers = true)]
     pub max_contrast: f64,
@@ -566,6 +572,8 @@ impl HierarchyArgs {
 pub const MAX_ENERGY: f64 = crate::extract::detect::MAX_ENERGY;
 /// The default τ_Γ with --planar.
 pub const PLANAR_MAX_ENERGY: f64 = 0.05;
+/// The default --concave-large.
+pub const CONCAVE_LARGE: f64 = crate::extract::detect::CONCAVE_LARGE_AREA;
 /// The default --concave-above.
 pub const CONCAVE_ABOVE: f64 = crate::extract::detect::CONCAVE_ABOVE;
 

@@ -223,6 +223,11 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
     check("--s1", h.s1 >= 0.0 && h.s1 < 1.0, || {
         format!("{} must lie in [0, 1)", h.s1)
     })?;
+    check(
+        "--concave-large",
+        (0.0..=1.0).contains(&h.concave_large),
+        || format!("{} must lie in [0, 1]", h.concave_large),
+    )?;
     check("--s2", h.s2 > 0.0 && h.s2 <= 1.0, || {
         format!("{} must lie in (0, 1]", h.s2)
     })?;
@@ -399,6 +404,9 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             max_area: h.s2,
             max_relative: h.max_relative,
             concave_above: (h.concave_above < h.max_energy()).then_some(h.concave_above),
+            // Off with --planar, whose parts are faces.
+            concave_large: (!h.planar && h.concave_large < h.s2)
+                .then_some((h.concave_large, detect::CONCAVE_LARGE_ABOVE)),
         },
         refine: refine::RefineParams {
             delta: h.delta1,

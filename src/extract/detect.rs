@@ -61,6 +61,11 @@ pub struct DetectParams {
     /// rule), which needs oriented normals (without them such candidates are dropped), and the
     /// mask holds no part found below it ([`holds_any`]); `None`: no such condition.
     pub concave_above: Option<f64>,
+    /// (area, Γ): candidates whose aggregate covers more than this fraction of the surface are
+    /// held to the same tests from this Γ on (scaled like τ_Γ); `None`: only `concave_above`.
+    /// A face of the scene, such as a slab's bottom, can pass the energy test with Γ ~0.02 but
+    /// meets its surroundings along convex creases only.
+    pub concave_large: Option<(f64, f64)>,
 }
 
 impl Default for DetectParams {
@@ -94,7 +99,19 @@ impl Default for DetectParams {
             max_area: 0.3,
             max_relative: None,
             concave_above: Some(CONCAVE_ABOVE),
+            concave_large: Some((CONCAVE_LARGE_AREA, CONCAVE_LARGE_ABOVE)),
         }
+    }
+}
+
+impl DetectParams {
+    /// Whether a candidate of Γ `gamma` whose aggregate covers `area` of the surface must pass
+    /// the boundary tests ([`bends_concavely`], [`holds_any`]).
+    pub fn gated(&self, gamma: f64, area: f64) -> bool {
+        self.concave_above.is_some_and(|above| gamma > above)
+            || self
+                .concave_large
+                .is_some_and(|(large, above)| area > large && gamma > above)
     }
 }
 
@@ -136,6 +153,24 @@ pub fn detect(pyramid: &Pyramid, params: &DetectParams) -> Vec<Candidate> {
 /// The default τ_Γ (see [`DetectParams::default`]).
 pub const MAX_ENERGY: f64 = 0.25;
 
+/// The default area of [`DetectParams::concave_large`] (`--concave-large`).
+///
+/// Measured 2026-12-20 (with the holding rule; mean ARI / mean worst / parts found): grid 0.929 /
+/// 0.862 / 138 → 0.929 / 0.874 / 138, no cell lower (100k / 0.05% / falloff 10 worst 0.714 →
+/// 0.960, 25k / 0.3% / falloff 10 worst 0.623 → 0.669); seed 2 0.931 / 0.832 / 138 → 0.927 /
+/// 0.855 / 139 (25k / 0.1% worst 0.420 → 0.814, 400k / 0.05% worst 0.679 → 0.977, but 400k /
+/// 0.3% 0.938 / 0.838 → 0.838 / 0.688: the 8-part scene's noisy box, 12% of the surface, fails
+/// the bend test there, IoU 0.93 → 0.16); held-out 0.949 / 0.729 / 19 → 0.949 / 0.856 / 19
+/// (worst 0.489 → 0.870). On seed 2's 8-part scene at 400k / 0.05% the slab's bottom face (Γ
+/// 0.016, 16% of the surface) cut the slab: 0.679 → 0.988. Measured with an experiment build
+/// whose Γ was not scaled by the graph's degree (1.0 on these graphs). The bend test for every candidate from Γ 0.01 instead
+/// (`--concave-above 0.01`) scored 0.926 / 0.853 / 135: small convex-bounded parts, such as
+/// the 8-part table's legs (Γ up to 0.007, bend +0.09), are real.
+pub const CONCAVE_LARGE_AREA: f64 = 0.1;
+
+/// The Γ of [`DetectParams::concave_large`].
+pub const CONCAVE_LARGE_ABOVE: f64 = 0.01;
+
 /// The default [`DetectParams::concave_above`]: the spec's τ_Γ.
 pub const CONCAVE_ABOVE: f64 = 0.05;
 
@@ -169,15 +204,17 @@ pub fn bends_concavely(
 /// Whether the refined mask of `indicator` (nodes above `delta2`, ascending) holds most of one
 /// of `masks` (sorted node lists): at least [`HOLDS_WITHIN`] of its nodes.
 ///
-/// `pipeline::segment` drops a candidate above [`DetectParams::concave_above`] that holds a part
-/// found below it (Γ at most that, in the area window): it is that part with some of the ground
+/// `pipeline::segment` drops a candidate above [`DetectParams::concave_above`] (or
+/// [`DetectParams::concave_large`]) that holds a part found below it (not so tested, in the area
+/// window): it is that part with some of the ground
 /// around it, and where the ground meets the neighbouring parts' feet its boundary bends
 /// concavely, so the bend test passes it. Measured 2026-12-20: on layout 2 at 100k points and
 /// 0.05% noise the parts have Γ ≤ 0.003 and such an aggregate Γ 0.17 (17,845 points, the
 /// slab's best IoU 0.79 → 0.99, ARI 0.661 → 0.969); the held-out layout 3 at 0.1% the same with
 /// Γ 0.21 (0.780 → 0.948). Over the candidates above the gate on the 25k and 100k scenes of the
 /// sweep that pass the bend test, it drops 7 of those with IoU < 0.5 against every part and 19
-/// with IoU ≥ 0.8, each of the latter a part found again at a coarser level.
+/// with IoU ≥ 0.8 (each holding a part found below the gate: that part again at another level,
+/// or a piece of it); no cell of the grid scored lower for it.
 pub fn holds_any(indicator: &[(u32, f64)], delta2: f64, masks: &[Vec<u32>]) -> bool {
     masks.iter().any(|m| {
         let (mut x, mut common) = (0, 0usize);
