@@ -162,10 +162,13 @@ pub const MAX_ENERGY: f64 = 0.25;
 /// 0.3% 0.938 / 0.838 → 0.838 / 0.688: the 8-part scene's noisy box, 12% of the surface, fails
 /// the bend test there, IoU 0.93 → 0.16); held-out 0.949 / 0.729 / 19 → 0.949 / 0.856 / 19
 /// (worst 0.489 → 0.870). On seed 2's 8-part scene at 400k / 0.05% the slab's bottom face (Γ
-/// 0.016, 16% of the surface) cut the slab: 0.679 → 0.988. Measured with an experiment build
-/// whose Γ was not scaled by the graph's degree (1.0 on these graphs). The bend test for every candidate from Γ 0.01 instead
-/// (`--concave-above 0.01`) scored 0.926 / 0.853 / 135: small convex-bounded parts, such as
-/// the 8-part table's legs (Γ up to 0.007, bend +0.09), are real.
+/// 0.016, 16% of the surface) cut the slab: 0.679 → 0.988. Seed 2 and held-out were measured
+/// with an experiment build whose Γ was not scaled by the graph's degree (1.0 on these graphs);
+/// the grid with this one, the same in every cell. The bend test for every candidate from Γ
+/// 0.01 instead (`--concave-above 0.01`) scored 0.926 / 0.853 / 135: small convex-bounded
+/// parts, such as the 8-part table's legs (Γ up to 0.007, bend +0.09), are real. Meshes with
+/// `--s2 0.8`: the bunny's features 12 → 9 (as points 6 → 5), the elephant and armadillo as
+/// before.
 pub const CONCAVE_LARGE_AREA: f64 = 0.1;
 
 /// The Γ of [`DetectParams::concave_large`].
