@@ -793,25 +793,30 @@ pub fn segment(
         &features.geometry.normals[..]
     };
     let gated = |c: &detect::Candidate| detect_params.gated(c.saliency.gamma, c.area_fraction);
-    // The refined masks' area fractions; the area window is checked on them too (§2.7).
-    let mask_fraction = |indicator: &[(u32, f64)]| {
-        let area: f64 = indicator
-            .iter()
-            .filter(|e| e.1 > delta2)
-            .map(|e| pyramid.levels[0].area_at(e.0 as usize))
-            .sum();
-        area / total
-    };
-    let in_window = |mask: f64| mask >= config.detect.min_area && mask <= config.detect.max_area;
+    // Each refined mask and its area fraction; the area window is checked on it too (§2.7).
+    let masks: Vec<(Vec<u32>, f64)> = refined
+        .iter()
+        .map(|(_, indicator)| {
+            let mask = partition::mask_of(indicator, delta2);
+            let area: f64 = mask
+                .iter()
+                .map(|&i| pyramid.levels[0].area_at(i as usize))
+                .sum();
+            (mask, area / total)
+        })
+        .collect();
+    let in_window = |f: f64| f >= config.detect.min_area && f <= config.detect.max_area;
     // The masks of the parts found below the gate, for the containment test below.
     let plain: Vec<Vec<u32>> = refined
         .iter()
-        .filter(|(c, ind)| !gated(c) && in_window(mask_fraction(ind)))
-        .map(|(_, ind)| ind.iter().filter(|e| e.1 > delta2).map(|e| e.0).collect())
+        .zip(&masks)
+        .filter(|((c, _), (_, f))| !gated(c) && in_window(*f))
+        .map(|(_, (m, _))| m.clone())
         .collect();
+    let oriented = features.geometry.oriented.then_some(normals);
     let mut found = Vec::new();
-    for (c, indicator) in refined {
-        let mask = mask_fraction(&indicator);
+    let mut found_masks = Vec::new();
+    for ((c, indicator), (mask_nodes, mask)) in refined.into_iter().zip(masks) {
         if !in_window(mask) {
             continue;
         }
@@ -820,13 +825,13 @@ pub fn segment(
         // but it is bounded by convex creases. Nor one that holds a part found below the gate:
         // that is the part with some of the ground around it, and the ground's boundary against
         // the neighbouring parts' feet bends concavely too.
-        let oriented = features.geometry.oriented.then_some(normals);
         if gated(&c)
-            && (!detect::bends_concavely(&pyramid.levels[0], &indicator, delta2, oriented)
-                || detect::holds_any(&indicator, delta2, &plain))
+            && (!detect::bends_concavely(&pyramid.levels[0], &mask_nodes, oriented)
+                || detect::holds_any(&mask_nodes, &plain))
         {
             continue;
         }
+        found_masks.push(mask_nodes);
         found.push(partition::Feature {
             id: found.len(),
             level: c.level,
@@ -961,21 +966,11 @@ pub fn segment(
             }
         })
         .collect();
-    let masks = found
-        .iter()
-        .map(|f| {
-            f.indicator
-                .iter()
-                .filter(|e| e.1 > delta2)
-                .map(|e| e.0)
-                .collect()
-        })
-        .collect();
     Segmentation {
         features,
         levels: pyramid.reports.clone(),
         detected,
-        masks,
+        masks: found_masks,
         feature,
         label,
         level_labels,

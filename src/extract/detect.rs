@@ -30,6 +30,15 @@ impl DetectParams {
         }
     }
 
+    /// Whether a candidate of Γ `gamma` whose aggregate covers `area` of the surface must pass
+    /// the boundary tests ([`bends_concavely`], [`holds_any`]).
+    pub fn gated(&self, gamma: f64, area: f64) -> bool {
+        self.concave_above.is_some_and(|above| gamma > above)
+            || self
+                .concave_large
+                .is_some_and(|(large, above)| area > large && gamma > above)
+    }
+
     fn seed_rule(&self) -> Rule {
         match (self.rule, self.concave_above) {
             (Rule::Both { gamma, contrast }, Some(g)) => Rule::Both {
@@ -104,17 +113,6 @@ impl Default for DetectParams {
     }
 }
 
-impl DetectParams {
-    /// Whether a candidate of Γ `gamma` whose aggregate covers `area` of the surface must pass
-    /// the boundary tests ([`bends_concavely`], [`holds_any`]).
-    pub fn gated(&self, gamma: f64, area: f64) -> bool {
-        self.concave_above.is_some_and(|above| gamma > above)
-            || self
-                .concave_large
-                .is_some_and(|(large, above)| area > large && gamma > above)
-    }
-}
-
 /// A salient aggregate before refinement.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Candidate {
@@ -177,35 +175,25 @@ pub const CONCAVE_LARGE_ABOVE: f64 = 0.01;
 /// The default [`DetectParams::concave_above`]: the spec's τ_Γ.
 pub const CONCAVE_ABOVE: f64 = 0.05;
 
-/// Whether a refined feature (its `indicator`, the mask being the nodes above `delta2`) meets
+/// Whether a refined feature's `mask` ([`partition::mask_of`](super::partition::mask_of)) meets
 /// its surroundings along a concave boundary: [`boundary_bend`] < 0 over `fine`'s graph. False
 /// without oriented normals (`normals` `None`, or not one per node) or without boundary edges.
 ///
 /// Complexity: O(N) for the membership marks, O(edges of the mask) for the bend.
-pub fn bends_concavely(
-    fine: &Level,
-    indicator: &[(u32, f64)],
-    delta2: f64,
-    normals: Option<&[[f32; 3]]>,
-) -> bool {
+pub fn bends_concavely(fine: &Level, mask: &[u32], normals: Option<&[[f32; 3]]>) -> bool {
     let Some(normals) = normals.filter(|n| n.len() == fine.len()) else {
         return false;
     };
-    let mask: Vec<u32> = indicator
-        .iter()
-        .filter(|e| e.1 > delta2)
-        .map(|e| e.0)
-        .collect();
     let mut inside = vec![false; fine.len()];
-    for &i in &mask {
+    for &i in mask {
         inside[i as usize] = true;
     }
     let rows = (&fine.coupling.offsets[..], &fine.coupling.cols[..]);
-    boundary_bend(&mask, &inside, rows, &fine.centroid, normals).is_some_and(|b| b < 0.0)
+    boundary_bend(mask, &inside, rows, &fine.centroid, normals).is_some_and(|b| b < 0.0)
 }
 
-/// Whether the refined mask of `indicator` (nodes above `delta2`, ascending) holds most of one
-/// of `masks` (sorted node lists): at least [`HOLDS_WITHIN`] of its nodes.
+/// Whether `mask` (sorted) holds most of one of `parts` (sorted masks): at least
+/// [`HOLDS_WITHIN`] of its nodes ([`partition::lies_within`](super::partition::lies_within)).
 ///
 /// `pipeline::segment` drops a candidate above [`DetectParams::concave_above`] (or
 /// [`DetectParams::concave_large`]) that holds a part found below it (not so tested, in the area
@@ -218,19 +206,10 @@ pub fn bends_concavely(
 /// sweep that pass the bend test, it drops 7 of those with IoU < 0.5 against every part and 19
 /// with IoU ≥ 0.8 (each holding a part found below the gate: that part again at another level,
 /// or a piece of it); no cell of the grid scored lower for it.
-pub fn holds_any(indicator: &[(u32, f64)], delta2: f64, masks: &[Vec<u32>]) -> bool {
-    masks.iter().any(|m| {
-        let (mut x, mut common) = (0, 0usize);
-        for &i in m {
-            while x < indicator.len() && indicator[x].0 < i {
-                x += 1;
-            }
-            if x < indicator.len() && indicator[x].0 == i && indicator[x].1 > delta2 {
-                common += 1;
-            }
-        }
-        !m.is_empty() && common as f64 >= HOLDS_WITHIN * m.len() as f64
-    })
+pub fn holds_any(mask: &[u32], parts: &[Vec<u32>]) -> bool {
+    parts
+        .iter()
+        .any(|p| super::partition::lies_within(p, mask, HOLDS_WITHIN))
 }
 
 /// The share of a part's mask that a candidate must hold to hold it ([`holds_any`]).
@@ -286,12 +265,14 @@ mod tests {
         let indicator: Vec<(u32, f64)> = (0..20)
             .map(|i| (i, if i == 5 { 0.5 } else { 1.0 }))
             .collect();
+        let mask = super::super::partition::mask_of(&indicator, 0.85);
+        assert_eq!(mask.len(), 19);
         let part: Vec<u32> = (0..10).collect();
-        assert!(holds_any(&indicator, 0.85, &[part]), "9 of 10 nodes held");
+        assert!(holds_any(&mask, &[part]), "9 of 10 nodes held");
         let part: Vec<u32> = (0..5).chain(25..27).collect();
-        assert!(!holds_any(&indicator, 0.85, &[part]), "5 of 7 nodes held");
+        assert!(!holds_any(&mask, &[part]), "5 of 7 nodes held");
         let (half, empty): (Vec<u32>, Vec<u32>) = ((15..25).collect(), Vec::new());
-        assert!(!holds_any(&indicator, 0.85, &[half, empty]));
+        assert!(!holds_any(&mask, &[half, empty]));
     }
 
     #[test]

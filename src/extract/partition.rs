@@ -116,6 +116,33 @@ pub const NESTED_TIE: f64 = 0.05;
 /// A mask lies within another when this fraction of its nodes is in the other's.
 pub const NESTED_WITHIN: f64 = 0.9;
 
+/// A refined indicator's mask: its nodes with u above `delta2`, ascending (the indicator's order).
+pub fn mask_of(indicator: &[(u32, f64)], delta2: f64) -> Vec<u32> {
+    indicator
+        .iter()
+        .filter(|e| e.1 > delta2)
+        .map(|e| e.0)
+        .collect()
+}
+
+/// Whether at least `share` of the (non-empty) sorted mask `inner` lies in the sorted mask
+/// `outer`.
+pub fn lies_within(inner: &[u32], outer: &[u32], share: f64) -> bool {
+    let (mut x, mut y, mut common) = (0, 0, 0usize);
+    while x < inner.len() && y < outer.len() {
+        match inner[x].cmp(&outer[y]) {
+            std::cmp::Ordering::Less => x += 1,
+            std::cmp::Ordering::Greater => y += 1,
+            std::cmp::Ordering::Equal => {
+                common += 1;
+                x += 1;
+                y += 1;
+            }
+        }
+    }
+    !inner.is_empty() && common as f64 >= share * inner.len() as f64
+}
+
 /// Which features (in claim order) lie within which, among those within a detached feature
 /// (Γ = 0 exactly: the aggregate has no coupling to the rest of its level).
 struct Nesting {
@@ -126,13 +153,6 @@ struct Nesting {
 
 impl Nesting {
     fn new(order: &[&Feature], delta2: f64) -> Nesting {
-        let mask = |f: &Feature| -> Vec<u32> {
-            f.indicator
-                .iter()
-                .filter(|e| e.1 > delta2)
-                .map(|e| e.0)
-                .collect()
-        };
         let detached: Vec<usize> = (0..order.len())
             .filter(|&r| order[r].saliency.gamma == 0.0)
             .collect();
@@ -142,27 +162,11 @@ impl Nesting {
         if detached.is_empty() {
             return nesting;
         }
-        let masks: Vec<Vec<u32>> = order.iter().map(|f| mask(f)).collect();
-        // |a ∩ b| of two sorted masks.
-        let common = |a: &[u32], b: &[u32]| {
-            let (mut x, mut y, mut c) = (0, 0, 0);
-            while x < a.len() && y < b.len() {
-                match a[x].cmp(&b[y]) {
-                    std::cmp::Ordering::Less => x += 1,
-                    std::cmp::Ordering::Greater => y += 1,
-                    std::cmp::Ordering::Equal => {
-                        c += 1;
-                        x += 1;
-                        y += 1;
-                    }
-                }
-            }
-            c
-        };
-        let lies_within = |g: usize, f: usize| {
-            !masks[g].is_empty()
-                && common(&masks[g], &masks[f]) as f64 >= NESTED_WITHIN * masks[g].len() as f64
-        };
+        let masks: Vec<Vec<u32>> = order
+            .iter()
+            .map(|f| mask_of(&f.indicator, delta2))
+            .collect();
+        let lies_within = |g: usize, f: usize| lies_within(&masks[g], &masks[f], NESTED_WITHIN);
         // The features within a detached one (the detached ones included).
         let members: Vec<usize> = (0..order.len())
             .filter(|&f| detached.iter().any(|&d| f == d || lies_within(f, d)))
