@@ -11,7 +11,7 @@
 //! (θ ∈ [0, π/2], convexity compared after flipping n_j to agree with n_i). A point whose geometry is undefined (NaN) counts as flat and same-convex.
 
 use crate::geometry::{edge_convexity, Geometry};
-use crate::graph::NeighborGraph;
+use crate::graph::{row_blocks_mut, NeighborGraph, ROW_BLOCK};
 use crate::math::dot;
 use rayon::prelude::*;
 
@@ -213,16 +213,23 @@ pub struct AngleTable {
 pub fn angle_table(graph: &NeighborGraph, normals: &[[f32; 3]], curvature: &[f32]) -> AngleTable {
     let mut near = vec![0.0f32; graph.targets.len()];
     let mut far = vec![0.0f32; graph.targets.len()];
-    crate::graph::rows_mut(&mut near, &graph.offsets)
+    let o = &graph.offsets;
+    row_blocks_mut(&mut near, o, ROW_BLOCK)
         .into_par_iter()
-        .zip(crate::graph::rows_mut(&mut far, &graph.offsets))
-        .enumerate()
-        .with_min_len(1 << 12)
-        .for_each(|(i, (wn, wf))| {
-            for ((a, b), &j) in wn.iter_mut().zip(wf.iter_mut()).zip(graph.neighbors(i)) {
-                if j as usize > i {
-                    let c = dot(normals[i], normals[j as usize]).clamp(-1.0, 1.0).abs();
-                    (*a, *b) = (c.acos(), (-c).acos());
+        .zip(row_blocks_mut(&mut far, o, ROW_BLOCK))
+        .for_each(|((first, bn), (_, bf))| {
+            let base = o[first];
+            for i in first..(first + ROW_BLOCK).min(graph.len()) {
+                let (s, e) = (o[i] - base, o[i + 1] - base);
+                for ((a, b), &j) in bn[s..e]
+                    .iter_mut()
+                    .zip(&mut bf[s..e])
+                    .zip(graph.neighbors(i))
+                {
+                    if j as usize > i {
+                        let c = dot(normals[i], normals[j as usize]).clamp(-1.0, 1.0).abs();
+                        (*a, *b) = (c.acos(), (-c).acos());
+                    }
                 }
             }
         });
@@ -309,49 +316,59 @@ pub fn edge_weights_with(
             vec![0.0f32; graph.targets.len()],
         ),
     };
-    let partial: Vec<(f64, f64, usize)> = crate::graph::rows_mut(&mut omega, &graph.offsets)
+    // Per block of SUM_BLOCK rows: each row's sums from zero, folded over the block's rows in
+    // order; then the blocks folded in order. A fixed-shape reduction: the same sums for any
+    // thread count.
+    const SUM_BLOCK: usize = 1 << 14;
+    let o = &graph.offsets;
+    let partial: Vec<(f64, f64, usize)> = row_blocks_mut(&mut omega, o, SUM_BLOCK)
         .into_par_iter()
-        .zip(crate::graph::rows_mut(&mut xi, &graph.offsets))
-        .enumerate()
-        .with_min_len(1 << 12)
-        .map(|(i, (wk, wx))| {
-            let mut acc = (0.0f64, 0.0f64, 0usize);
-            for ((k, x), &j) in wk.iter_mut().zip(wx.iter_mut()).zip(graph.neighbors(i)) {
-                if j as usize > i {
-                    let t = terms(i, j as usize, with_table.then_some((*k, *x)));
-                    acc.0 += t.0;
-                    acc.1 += t.1;
-                    acc.2 += 1;
-                    (*k, *x) = (t.0 as f32, t.1 as f32);
+        .zip(row_blocks_mut(&mut xi, o, SUM_BLOCK))
+        .map(|((first, bk), (_, bx))| {
+            let base = o[first];
+            let mut block = (0.0f64, 0.0f64, 0usize);
+            for i in first..(first + SUM_BLOCK).min(graph.len()) {
+                let (s, e) = (o[i] - base, o[i + 1] - base);
+                let mut acc = (0.0f64, 0.0f64, 0usize);
+                for ((k, x), &j) in bk[s..e]
+                    .iter_mut()
+                    .zip(&mut bx[s..e])
+                    .zip(graph.neighbors(i))
+                {
+                    if j as usize > i {
+                        let t = terms(i, j as usize, with_table.then_some((*k, *x)));
+                        acc.0 += t.0;
+                        acc.1 += t.1;
+                        acc.2 += 1;
+                        (*k, *x) = (t.0 as f32, t.1 as f32);
+                    }
                 }
+                block = (block.0 + acc.0, block.1 + acc.1, block.2 + acc.2);
             }
-            acc
+            block
         })
         .collect();
-    // A fixed-shape reduction: the same sums for any thread count.
     let (sum_k, sum_x, m) = partial
-        .chunks(1 << 14)
-        .map(|c| {
-            c.iter()
-                .fold((0.0, 0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2))
-        })
+        .iter()
         .fold((0.0, 0.0, 0usize), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
     drop(partial);
     let m = m.max(1) as f64;
     let mean_kappa = (sum_k / m).max(1e-30);
     let mean_xi = (sum_x / m).max(1e-30);
-    crate::graph::rows_mut(&mut omega, &graph.offsets)
+    row_blocks_mut(&mut omega, o, ROW_BLOCK)
         .into_par_iter()
-        .zip(crate::graph::rows_mut(&mut xi, &graph.offsets))
-        .enumerate()
-        .with_min_len(1 << 12)
-        .for_each(|(i, (wk, wx))| {
-            for ((k, &x), &j) in wk.iter_mut().zip(wx.iter()).zip(graph.neighbors(i)) {
-                if j as usize > i {
-                    *k = (-params.alpha
-                        * (params.eta * *k as f64 / mean_kappa
-                            + (1.0 - params.eta) * x as f64 / mean_xi))
-                        .exp() as f32;
+        .zip(row_blocks_mut(&mut xi, o, ROW_BLOCK))
+        .for_each(|((first, bk), (_, bx))| {
+            let base = o[first];
+            for i in first..(first + ROW_BLOCK).min(graph.len()) {
+                let (s, e) = (o[i] - base, o[i + 1] - base);
+                for ((k, &x), &j) in bk[s..e].iter_mut().zip(&bx[s..e]).zip(graph.neighbors(i)) {
+                    if j as usize > i {
+                        *k = (-params.alpha
+                            * (params.eta * *k as f64 / mean_kappa
+                                + (1.0 - params.eta) * x as f64 / mean_xi))
+                            .exp() as f32;
+                    }
                 }
             }
         });

@@ -196,49 +196,83 @@ pub fn select_seeds(level: &Level, order_key: &[u64], params: &CoarsenParams) ->
 pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -> SparseRows {
     let n = level.len();
     let chunk = (n / (8 * rayon::current_num_threads().max(1))).max(1024);
-    // Flat per-chunk output (no per-row allocation): entries and running row ends.
+    let nchunks = n.div_ceil(chunk);
     let wc = &level.coupling;
-    let chunks: Vec<(Vec<u32>, Vec<f64>, Vec<usize>)> = (0..n.div_ceil(chunk))
+    let m = params.truncate_max.max(1);
+    // Each chunk writes its rows into its own region of the output, as long as the most its
+    // rows can hold (a seed 1 entry, a non-seed min(m_P, degree)); the regions are then moved
+    // down to close the gaps. Per-chunk vectors copied into the output afterwards were a second
+    // copy of P: 58 MB of fresh memory at level 1 of 1M points.
+    let mut starts: Vec<usize> = (0..nchunks)
         .into_par_iter()
         .map(|c| {
-            let mut cols = Vec::new();
-            let mut vals = Vec::new();
-            let mut ends = Vec::new();
+            (c * chunk..((c + 1) * chunk).min(n))
+                .map(|i| {
+                    if coarse_of[i] != u32::MAX {
+                        1
+                    } else {
+                        (wc.offsets[i + 1] - wc.offsets[i]).min(m)
+                    }
+                })
+                .sum::<usize>()
+        })
+        .collect();
+    let mut total = 0;
+    for s in starts.iter_mut() {
+        let len = *s;
+        *s = total;
+        total += len;
+    }
+    starts.push(total);
+    // Zeroed by the allocator (fresh pages): only the entries written are touched.
+    let mut cols = vec![0u32; total];
+    let mut vals = vec![0f64; total];
+    // offsets[i + 1] first holds row i's end relative to its chunk's region.
+    let mut offsets = vec![0usize; n + 1];
+    let row_cuts: Vec<usize> = (0..=nchunks).map(|c| (c * chunk).min(n)).collect();
+    let lens: Vec<usize> = super::galerkin::split_rows(&mut cols, &starts, 0)
+        .into_par_iter()
+        .zip(super::galerkin::split_rows(&mut vals, &starts, 0))
+        .zip(super::galerkin::split_rows(&mut offsets[1..], &row_cuts, 0))
+        .enumerate()
+        .map(|(c, ((cols, vals), ends))| {
+            let mut len = 0;
             let mut entries: Vec<(u32, f64)> = Vec::new();
-            for i in c * chunk..((c + 1) * chunk).min(n) {
+            for (r, end) in ends.iter_mut().enumerate() {
+                let i = c * chunk + r;
                 if coarse_of[i] != u32::MAX {
-                    cols.push(coarse_of[i]);
-                    vals.push(1.0);
-                    ends.push(cols.len());
+                    cols[len] = coarse_of[i];
+                    vals[len] = 1.0;
+                    len += 1;
+                    *end = len;
                     continue;
                 }
                 let (js, ws) = wc.row(i);
                 // The seed neighbours with a positive coupling, in row order, without a branch per
                 // neighbour (whether one is a seed is unpredictable): each is written to slot
-                // `len`, which advances only for the kept ones. The branchy filter was a fifth of
-                // this function's samples at 1M points; level 2's interpolation went 0.07–0.08 →
-                // 0.04–0.06 s.
+                // `kept`, which advances only for the kept ones. The branchy filter was a fifth
+                // of this function's samples at 1M points; level 2's interpolation went
+                // 0.07–0.08 → 0.04–0.06 s.
                 entries.clear();
                 entries.resize(js.len(), (0, 0.0));
-                let mut len = 0;
+                let mut kept = 0;
                 for (&j, &w) in js.iter().zip(ws) {
                     let c = coarse_of[j as usize];
                     let w = f64::from(w);
-                    entries[len] = (c, w);
-                    len += (c != u32::MAX && w > 0.0) as usize;
+                    entries[kept] = (c, w);
+                    kept += (c != u32::MAX && w > 0.0) as usize;
                 }
-                entries.truncate(len);
+                entries.truncate(kept);
                 // A non-seed always has a seed neighbour (its coupling to seeds is ≥ θ·degree).
                 let max = entries.iter().map(|e| e.1).fold(0.0f64, f64::max);
                 let keep = params.truncate_relative * max;
-                let mut len = 0;
+                let mut kept = 0;
                 for e in 0..entries.len() {
                     let x = entries[e];
-                    entries[len] = x;
-                    len += (x.1 >= keep) as usize;
+                    entries[kept] = x;
+                    kept += (x.1 >= keep) as usize;
                 }
-                entries.truncate(len);
-                let m = params.truncate_max.max(1);
+                entries.truncate(kept);
                 if entries.len() > m {
                     // The m largest, ties by coarse index: a total order, so selecting them
                     // (O(r)) keeps the same set a full sort would.
@@ -250,26 +284,30 @@ pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -
                 entries.sort_unstable_by_key(|e| e.0);
                 let total: f64 = entries.iter().map(|e| e.1).sum();
                 for &(c, w) in &entries {
-                    cols.push(c);
-                    vals.push(w / total);
+                    cols[len] = c;
+                    vals[len] = w / total;
+                    len += 1;
                 }
-                ends.push(cols.len());
+                *end = len;
             }
-            (cols, vals, ends)
+            len
         })
         .collect();
-    let nnz: usize = chunks.iter().map(|c| c.0.len()).sum();
-    let mut offsets = Vec::with_capacity(n + 1);
-    offsets.push(0);
-    let mut cols = Vec::with_capacity(nnz);
-    let mut vals = Vec::with_capacity(nnz);
-    // Each chunk's entries copied in parallel: the copy first touches the pages.
-    for (c, v, ends) in chunks {
-        let base = cols.len();
-        offsets.extend(ends.iter().map(|e| base + e));
-        cols.par_extend(c.par_iter().copied());
-        vals.par_extend(v.par_iter().copied());
+    // Close the gaps, chunks in order (each region moves down, never past its source).
+    let mut at = 0;
+    for (c, &len) in lens.iter().enumerate() {
+        let src = starts[c];
+        cols.copy_within(src..src + len, at);
+        vals.copy_within(src..src + len, at);
+        for end in &mut offsets[row_cuts[c] + 1..row_cuts[c + 1] + 1] {
+            *end += at;
+        }
+        at += len;
     }
+    cols.truncate(at);
+    vals.truncate(at);
+    cols.shrink_to_fit();
+    vals.shrink_to_fit();
     SparseRows {
         offsets,
         cols,

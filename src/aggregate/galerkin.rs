@@ -534,7 +534,7 @@ fn expand_in_parts(n: usize, up: ChunkRows, parts: usize) -> CoarseGraph {
 
 /// `v` cut at `cuts[1..parts]` (`cuts[0]` = 0 and `cuts[parts]` = `v.len()` relative to
 /// `offset`, the index of `v[0]`): one mutable slice per range.
-fn split_rows<'a, T>(v: &'a mut [T], cuts: &[usize], offset: usize) -> Vec<&'a mut [T]> {
+pub(super) fn split_rows<'a, T>(v: &'a mut [T], cuts: &[usize], offset: usize) -> Vec<&'a mut [T]> {
     let mut out = Vec::with_capacity(cuts.len().saturating_sub(1));
     let mut rest = v;
     let mut at = offset;

@@ -48,24 +48,25 @@ pub fn symmetric_union(n: usize, k: usize, knn: &[u32]) -> NeighborGraph {
         offsets.push(next);
     }
     let mut targets = vec![0u32; offsets[n]];
-    let mut rows = super::rows_mut(&mut targets, &offsets);
     // Each row: its own list, then what it gained; sorted, so the result is canonical (a k-NN
     // row holds no duplicate, and a gained j is by construction not in the own list).
-    rows.par_iter_mut()
-        .enumerate()
-        .with_min_len(1 << 12)
-        .for_each(|(i, out)| {
-            let own = row(i);
-            out[..own.len()].copy_from_slice(own);
-            for (o, &key) in out[own.len()..]
-                .iter_mut()
-                .zip(&gained[start[i]..start[i + 1]])
-            {
-                *o = key as u32;
+    super::row_blocks_mut(&mut targets, &offsets, super::ROW_BLOCK)
+        .into_par_iter()
+        .for_each(|(first, block)| {
+            let base = offsets[first];
+            for i in first..(first + super::ROW_BLOCK).min(n) {
+                let out = &mut block[offsets[i] - base..offsets[i + 1] - base];
+                let own = row(i);
+                out[..own.len()].copy_from_slice(own);
+                for (o, &key) in out[own.len()..]
+                    .iter_mut()
+                    .zip(&gained[start[i]..start[i + 1]])
+                {
+                    *o = key as u32;
+                }
+                out.sort_unstable();
             }
-            out.sort_unstable();
         });
-    drop(rows);
     NeighborGraph {
         offsets,
         targets,

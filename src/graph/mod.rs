@@ -11,18 +11,33 @@
 pub mod knn;
 pub mod mesh;
 
-/// Splits `data` into the mutable rows `offsets` delimits (`offsets.len() - 1` rows), so rows
-/// can be filled in parallel without collecting per-row vectors.
-pub fn rows_mut<'a, T>(data: &'a mut [T], offsets: &[usize]) -> Vec<&'a mut [T]> {
-    let mut rows = Vec::with_capacity(offsets.len().saturating_sub(1));
+/// Splits `data` into blocks of `rows` consecutive rows (the last may be shorter), the rows
+/// delimited by `offsets` (`offsets.len() - 1` rows): (the block's first row, its entries), so
+/// rows can be filled in parallel a block at a time. Row i of a block starting at row r is
+/// `block[offsets[i] - offsets[r]..offsets[i + 1] - offsets[r]]`.
+///
+/// A slice per block, not per row: at 1M points a slice per row was a fresh 16 MB for each pass
+/// (six passes in `segment`), and fresh memory is slow on this machine's VM.
+pub fn row_blocks_mut<'a, T>(
+    data: &'a mut [T],
+    offsets: &[usize],
+    rows: usize,
+) -> Vec<(usize, &'a mut [T])> {
+    let n = offsets.len().saturating_sub(1);
+    let rows = rows.max(1);
+    let mut blocks = Vec::with_capacity(n.div_ceil(rows));
     let mut rest = data;
-    for w in offsets.windows(2) {
-        let (row, tail) = std::mem::take(&mut rest).split_at_mut(w[1] - w[0]);
-        rows.push(row);
+    for first in (0..n).step_by(rows) {
+        let end = (first + rows).min(n);
+        let (block, tail) = std::mem::take(&mut rest).split_at_mut(offsets[end] - offsets[first]);
+        blocks.push((first, block));
         rest = tail;
     }
-    rows
+    blocks
 }
+
+/// The rows a block of [`row_blocks_mut`] holds in the parallel passes over a graph's entries.
+pub const ROW_BLOCK: usize = 1 << 12;
 
 /// A symmetric graph in compressed sparse rows.
 #[derive(Debug, Clone, Default, PartialEq)]
