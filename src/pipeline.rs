@@ -826,8 +826,12 @@ pub fn segment(
         // that is the part with some of the ground around it, and the ground's boundary against
         // the neighbouring parts' feet bends concavely too.
         if gated(&c)
-            && (!detect::bends_concavely(&pyramid.levels[0], &mask_nodes, oriented)
-                || detect::holds_any(&mask_nodes, &plain))
+            && (!detect::bends_concavely(
+                &pyramid.levels[0],
+                &mask_nodes,
+                oriented,
+                detect_params.share_for(c.saliency.gamma),
+            ) || detect::holds_any(&mask_nodes, &plain))
         {
             continue;
         }

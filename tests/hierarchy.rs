@@ -848,6 +848,31 @@ fn a_large_face_bounded_by_convex_creases_is_not_a_part() {
     assert!(ari < 0.8 && slab < 0.8, "without: ARI {ari}, slab {slab}");
 }
 
+#[test]
+fn a_sphere_sunk_into_a_box_keeps_its_concave_boundary_under_noise() {
+    // The 8-part scene at 400k points, noise 0.3% of its diagonal, seed 2: the sphere, sunk
+    // into the box's top and 12% of the surface, takes the large-part test (Γ 0.027). In the
+    // wedge where it meets the box the normals are a mixture of both surfaces, and its mean bend
+    // is +0.034; but 52% of its boundary edges bend concavely (`DetectParams::concave_share`):
+    // ARI 0.94, sphere 0.93, against 0.69 and 0.16 by the mean alone.
+    let parts = synthetic::eight_parts();
+    let (scene, cloud) = grid_scene(&parts, 400_000, 0.003, 1.0, 2);
+    let run = |config: &SegmentConfig| {
+        let seg = segment(&cloud, config, &NoProgress);
+        let score = label_score(&seg, cloud.len(), &scene.labels);
+        (score.ari, best_iou(&score, 1))
+    };
+    let (ari, sphere) = run(&SegmentConfig::default());
+    assert!(ari >= 0.9 && sphere >= 0.9, "ARI {ari}, sphere {sphere}");
+    let mut mean_only = SegmentConfig::default();
+    mean_only.detect.concave_share = 2.0;
+    let (ari, sphere) = run(&mean_only);
+    assert!(
+        ari < 0.8 && sphere < 0.5,
+        "mean alone: ARI {ari}, sphere {sphere}"
+    );
+}
+
 /// A face counts as found at this IoU with one aggregate.
 const FACE_IOU: f64 = 0.8;
 

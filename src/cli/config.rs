@@ -407,6 +407,7 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             // Off with --planar, whose parts are faces.
             concave_large: (!h.planar && h.concave_large < h.s2)
                 .then_some((h.concave_large, detect::CONCAVE_LARGE_ABOVE)),
+            concave_share: detect::CONCAVE_SHARE,
         },
         refine: refine::RefineParams {
             delta: h.delta1,

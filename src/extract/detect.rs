@@ -39,6 +39,18 @@ impl DetectParams {
                 .is_some_and(|(large, above)| area > large && gamma > above)
     }
 
+    /// The share of concave boundary edges that makes a boundary concave for a candidate of Γ
+    /// `gamma` ([`bends_concavely`]): [`DetectParams::concave_share`] for one the large-part
+    /// rule alone holds to the test (Γ at most [`DetectParams::concave_above`]), none (above 1:
+    /// the mean bend alone) for the others.
+    pub fn share_for(&self, gamma: f64) -> f64 {
+        if self.concave_above.is_some_and(|above| gamma > above) {
+            f64::INFINITY
+        } else {
+            self.concave_share
+        }
+    }
+
     fn seed_rule(&self) -> Rule {
         match (self.rule, self.concave_above) {
             (Rule::Both { gamma, contrast }, Some(g)) => Rule::Both {
@@ -75,6 +87,10 @@ pub struct DetectParams {
     /// A face of the scene, such as a slab's bottom, can pass the energy test with Γ ~0.02 but
     /// meets its surroundings along convex creases only.
     pub concave_large: Option<(f64, f64)>,
+    /// For a candidate the large-part rule alone holds to the tests ([`DetectParams::share_for`]),
+    /// its boundary also counts as concave when at least this share of its edges bend concavely,
+    /// whatever their mean ([`bends_concavely`]; above 1: the mean alone).
+    pub concave_share: f64,
 }
 
 impl Default for DetectParams {
@@ -109,6 +125,7 @@ impl Default for DetectParams {
             max_relative: None,
             concave_above: Some(CONCAVE_ABOVE),
             concave_large: Some((CONCAVE_LARGE_AREA, CONCAVE_LARGE_ABOVE)),
+            concave_share: CONCAVE_SHARE,
         }
     }
 }
@@ -157,7 +174,7 @@ pub const MAX_ENERGY: f64 = 0.25;
 /// 0.862 / 138 → 0.929 / 0.874 / 138, no cell lower (100k / 0.05% / falloff 10 worst 0.714 →
 /// 0.960, 25k / 0.3% / falloff 10 worst 0.623 → 0.669); seed 2 0.931 / 0.832 / 138 → 0.927 /
 /// 0.855 / 139 (25k / 0.1% worst 0.420 → 0.814, 400k / 0.05% worst 0.679 → 0.977, but 400k /
-/// 0.3% 0.938 / 0.838 → 0.838 / 0.688: the 8-part scene's noisy box, 12% of the surface, fails
+/// 0.3% 0.938 / 0.838 → 0.838 / 0.688: the 8-part scene's sphere, 12% of the surface, fails
 /// the bend test there, IoU 0.93 → 0.16); held-out 0.949 / 0.729 / 19 → 0.949 / 0.856 / 19
 /// (worst 0.489 → 0.870). On seed 2's 8-part scene at 400k / 0.05% the slab's bottom face (Γ
 /// 0.016, 16% of the surface) cut the slab: 0.679 → 0.988. Seed 2 and held-out were measured
@@ -172,15 +189,45 @@ pub const CONCAVE_LARGE_AREA: f64 = 0.1;
 /// The Γ of [`DetectParams::concave_large`].
 pub const CONCAVE_LARGE_ABOVE: f64 = 0.01;
 
+/// The default [`DetectParams::concave_share`].
+///
+/// A shallow or noisy concave crease can have a positive mean bend: where the surfaces meet at
+/// a sharp angle the normals in the wedge between them are a mixture of both, and a few edges
+/// with flipped normals bend by up to ±2 where a crease's edges bend by tenths. The share of
+/// concave edges does not care how far each bends. On the 8-part scene at 400k points and 0.3%
+/// noise (seed 2) the sphere, 12% of the surface and so held to the large-part test from Γ
+/// 0.01, has Γ 0.027, mean bend +0.034 and share 0.52: dropped by the mean alone (IoU 0.93 →
+/// 0.16, ARI 0.688), kept with the share (ARI 0.94), while the slab's faces that the large-part
+/// rule is for have shares 0.04–0.09.
+///
+/// Only for the candidates the large-part rule alone holds to the test
+/// ([`DetectParams::share_for`]): a flat boundary's share is a coin flip, and on layout 2 at 25k
+/// points and 0.05% noise a piece of the slab (Γ 0.22, mean +0.013, share 0.52) passed at 0.5.
+/// Measured 2026-12-20 (mean ARI / mean worst / parts found): seed 2 0.927 / 0.855 / 139 →
+/// 0.931 / 0.861 / 139 (400k / 0.3% / uniform 0.838 / 0.688 → 0.938 / 0.838); grid 0.929 /
+/// 0.874 / 138 → 0.929 / 0.872 / 138 (25k / 0.3% / falloff 10 worst 0.669 → 0.623); held-out
+/// 0.949 / 0.856 / 19 unchanged. 0.25: the same grid, but seed 2's 25k / 0.1% / uniform worst
+/// 0.814 → 0.420. For every candidate above the gate: 0.4 grid 0.922 / 0.865 / 138, 0.5 0.930 /
+/// 0.874 / 138 (with that slab piece). `building.ply`, the snowman and the meshes (`--s2 0.8`)
+/// are the same to the bit.
+pub const CONCAVE_SHARE: f64 = 0.4;
+
 /// The default [`DetectParams::concave_above`]: the spec's τ_Γ.
 pub const CONCAVE_ABOVE: f64 = 0.05;
 
 /// Whether a refined feature's `mask` ([`partition::mask_of`](super::partition::mask_of)) meets
-/// its surroundings along a concave boundary: [`boundary_bend`] < 0 over `fine`'s graph. False
-/// without oriented normals (`normals` `None`, or not one per node) or without boundary edges.
+/// its surroundings along a concave boundary, over `fine`'s graph ([`boundary_bend`]): its mean
+/// bend is below 0, or at least `share` of its boundary edges bend concavely
+/// ([`DetectParams::concave_share`]). False without oriented normals (`normals` `None`, or not
+/// one per node) or without boundary edges.
 ///
 /// Complexity: O(N) for the membership marks, O(edges of the mask) for the bend.
-pub fn bends_concavely(fine: &Level, mask: &[u32], normals: Option<&[[f32; 3]]>) -> bool {
+pub fn bends_concavely(
+    fine: &Level,
+    mask: &[u32],
+    normals: Option<&[[f32; 3]]>,
+    share: f64,
+) -> bool {
     let Some(normals) = normals.filter(|n| n.len() == fine.len()) else {
         return false;
     };
@@ -189,7 +236,8 @@ pub fn bends_concavely(fine: &Level, mask: &[u32], normals: Option<&[[f32; 3]]>)
         inside[i as usize] = true;
     }
     let rows = (&fine.coupling.offsets[..], &fine.coupling.cols[..]);
-    boundary_bend(mask, &inside, rows, &fine.centroid, normals).is_some_and(|b| b < 0.0)
+    boundary_bend(mask, &inside, rows, &fine.centroid, normals)
+        .is_some_and(|b| b.mean < 0.0 || b.concave_share >= share)
 }
 
 /// Whether `mask` (sorted) holds most of one of `parts` (sorted masks): at least
@@ -215,15 +263,28 @@ pub fn holds_any(mask: &[u32], parts: &[Vec<u32>]) -> bool {
 /// The share of a part's mask that a candidate must hold to hold it ([`holds_any`]).
 pub const HOLDS_WITHIN: f64 = 0.9;
 
-/// How a mask's boundary bends, over the fine graph's edges (i, j) leaving it (i in, j out): the
-/// mean of (n_j − n_i)·(x_j − x_i) / |x_j − x_i| with oriented normals, negative where the
-/// boundary is mostly a concave crease (a part resting on or joined to its surroundings),
-/// positive where it is convex (a box's face against its neighbours). `None` without such
-/// edges. `inside` marks the mask's nodes; `rows` is the fine graph (offsets, columns).
+/// How a mask's boundary bends ([`boundary_bend`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bend {
+    /// The mean of the edges' bends: negative where the boundary is mostly a concave crease.
+    pub mean: f64,
+    /// The share of the edges that bend concavely (bend < 0).
+    pub concave_share: f64,
+}
+
+/// How a mask's boundary bends, over the fine graph's edges (i, j) leaving it (i in, j out):
+/// each edge's bend (n_j − n_i)·(x_j − x_i) / |x_j − x_i| with oriented normals, negative where
+/// the edge crosses a concave crease (a part resting on or joined to its surroundings), positive
+/// where it crosses a convex one (a box's face against its neighbours); their mean and the
+/// share of them below 0. `None` without such edges. `inside` marks the mask's nodes; `rows` is
+/// the fine graph (offsets, columns).
 ///
-/// Measured (2026-12-20): a box's side faces that pass at τ_Γ 0.1 on the 8-part scene (Γ 0.097
-/// and 0.099) +0.136 and +0.095; layout 1's primitives at 0.3% noise (Γ 0.20 and 0.081) −0.042
-/// and −0.026; clean parts on a slab −0.02 to −0.24.
+/// Measured (2026-12-20, means): a box's side faces that pass at τ_Γ 0.1 on the 8-part scene (Γ
+/// 0.097 and 0.099) +0.136 and +0.095; layout 1's primitives at 0.3% noise (Γ 0.20 and 0.081)
+/// −0.042 and −0.026; clean parts on a slab −0.02 to −0.24. The share ([`CONCAVE_SHARE`]) on
+/// the 8-part scene at 400k points (seed 2): faces of the slab 0.04–0.09 at 0.05% noise, the
+/// sphere 0.59 there and 0.52 at 0.3% (mean +0.034), the table's legs 0.05–0.21 at 0.05% and
+/// 0.38–0.42 at 0.3%.
 ///
 /// Complexity: O(edges of the mask).
 pub fn boundary_bend(
@@ -232,8 +293,8 @@ pub fn boundary_bend(
     (offsets, cols): (&[usize], &[u32]),
     position: &[[f32; 3]],
     normals: &[[f32; 3]],
-) -> Option<f64> {
-    let (mut m, mut sum) = (0usize, 0.0f64);
+) -> Option<Bend> {
+    let (mut m, mut sum, mut concave) = (0usize, 0.0f64, 0usize);
     for &i in mask {
         let i = i as usize;
         for &j in &cols[offsets[i]..offsets[i + 1]] {
@@ -244,15 +305,20 @@ pub fn boundary_bend(
             let d: [f64; 3] = std::array::from_fn(|a| f64::from(position[j][a] - position[i][a]));
             let len = d.iter().map(|v| v * v).sum::<f64>().sqrt();
             if len > 0.0 {
-                sum += (0..3)
+                let bend = (0..3)
                     .map(|a| f64::from(normals[j][a] - normals[i][a]) * d[a])
                     .sum::<f64>()
                     / len;
+                sum += bend;
+                concave += usize::from(bend < 0.0);
                 m += 1;
             }
         }
     }
-    (m > 0).then(|| sum / m as f64)
+    (m > 0).then(|| Bend {
+        mean: sum / m as f64,
+        concave_share: concave as f64 / m as f64,
+    })
 }
 
 #[cfg(test)]
@@ -295,9 +361,17 @@ mod tests {
             )
         };
         // Outward normals of a ridge turn along the step (convex): +; of a valley, against it.
-        assert!(bend([s, 0.0, s]).unwrap() > 0.5);
-        assert!(bend([-s, 0.0, s]).unwrap() < -0.5);
-        assert_eq!(bend(up), Some(0.0));
+        let ridge = bend([s, 0.0, s]).unwrap();
+        assert!(ridge.mean > 0.5 && ridge.concave_share == 0.0);
+        let valley = bend([-s, 0.0, s]).unwrap();
+        assert!(valley.mean < -0.5 && valley.concave_share == 1.0);
+        assert_eq!(
+            bend(up),
+            Some(Bend {
+                mean: 0.0,
+                concave_share: 0.0
+            })
+        );
         assert_eq!(
             boundary_bend(
                 &[0, 1, 2],
