@@ -485,6 +485,7 @@ fn write_element(out: &mut dyn Write, ascii: bool, e: &OutElement<'_>) -> std::i
     let chunks = e.count.div_ceil(ROWS_PER_CHUNK);
     // Format a window of chunks in parallel, write them in order; bounded memory.
     let window = rayon::current_num_threads().max(1) * 4;
+    let row_bytes = row_size_hint(e, ascii);
     let mut start = 0;
     while start < chunks {
         let end = (start + window).min(chunks);
@@ -493,7 +494,7 @@ fn write_element(out: &mut dyn Write, ascii: bool, e: &OutElement<'_>) -> std::i
             .map(|c| {
                 let lo = c * ROWS_PER_CHUNK;
                 let hi = (lo + ROWS_PER_CHUNK).min(e.count);
-                let mut buf = Vec::with_capacity((hi - lo) * 32);
+                let mut buf = Vec::with_capacity((hi - lo) * row_bytes);
                 for i in lo..hi {
                     if ascii {
                         format_row_ascii(&mut buf, e, i);
@@ -510,6 +511,31 @@ fn write_element(out: &mut dyn Write, ascii: bool, e: &OutElement<'_>) -> std::i
         start = end;
     }
     Ok(())
+}
+
+/// The bytes a row of `e` takes, to size each chunk's buffer once: exact for binary scalar
+/// properties, with a list's mean length for lists, about 12 characters a value in ascii. A
+/// guess of 32 bytes a row made every chunk of `segment`'s output (44 bytes a row and more)
+/// grow by copying: 5.8% of the page faults sampled at 1M points were that copy (`perf record
+/// -e page-faults --call-graph dwarf`), though the process's total moved within its noise.
+fn row_size_hint(e: &OutElement<'_>, ascii: bool) -> usize {
+    let per_value = |t: Scalar| if ascii { 12 } else { t.size() };
+    e.properties
+        .iter()
+        .map(|p| match p.values.as_ref() {
+            Values::Scalar(c) => per_value(c.scalar()),
+            Values::List {
+                count,
+                offsets,
+                values,
+            } => {
+                let rows = offsets.len().saturating_sub(1).max(1);
+                let mean = offsets.last().copied().unwrap_or(0).div_ceil(rows);
+                per_value(*count) + mean * per_value(values.scalar())
+            }
+        })
+        .sum::<usize>()
+        .max(1)
 }
 
 fn format_row_le(buf: &mut Vec<u8>, e: &OutElement<'_>, i: usize) {
