@@ -47,6 +47,16 @@ fn best_iou(score: &hagg::score::Score, part: i64) -> f64 {
 }
 
 /// Scores `seg`'s `label` (mapped back to input order) against per-point `truth`.
+/// `segment` with `config`, its `label` scored against `truth`.
+fn segment_score(
+    cloud: &hagg::cloud::PointCloud,
+    truth: &[i32],
+    config: &SegmentConfig,
+) -> hagg::score::Score {
+    let seg = segment(cloud, config, &NoProgress);
+    label_score(&seg, cloud.len(), truth)
+}
+
 fn label_score(seg: &hagg::pipeline::Segmentation, n: usize, truth: &[i32]) -> hagg::score::Score {
     let label = hagg::pipeline::int_to_input_order(&seg.features, n, &seg.label);
     let predicted: Vec<i64> = label.iter().map(|&x| x as i64).collect();
@@ -780,8 +790,7 @@ fn parts_blurred_by_noise_pass_the_energy_test() {
     let parts = synthetic::random_layout(1);
     let (scene, cloud) = grid_scene(&parts, 100_000, 0.003, 1.0, 1);
     let run = |config: &SegmentConfig| {
-        let seg = segment(&cloud, config, &NoProgress);
-        let score = label_score(&seg, cloud.len(), &scene.labels);
+        let score = segment_score(&cloud, &scene.labels, config);
         (score.ari, best_iou(&score, 3), best_iou(&score, 4))
     };
     let (ari, torus, cube) = run(&SegmentConfig::default());
@@ -836,8 +845,7 @@ fn a_large_face_bounded_by_convex_creases_is_not_a_part() {
     let parts = synthetic::eight_parts();
     let (scene, cloud) = grid_scene(&parts, 400_000, 0.0005, 1.0, 2);
     let run = |config: &SegmentConfig| {
-        let seg = segment(&cloud, config, &NoProgress);
-        let score = label_score(&seg, cloud.len(), &scene.labels);
+        let score = segment_score(&cloud, &scene.labels, config);
         (score.ari, best_iou(&score, 0))
     };
     let (ari, slab) = run(&SegmentConfig::default());
@@ -858,8 +866,7 @@ fn a_sphere_sunk_into_a_box_keeps_its_concave_boundary_under_noise() {
     let parts = synthetic::eight_parts();
     let (scene, cloud) = grid_scene(&parts, 400_000, 0.003, 1.0, 2);
     let run = |config: &SegmentConfig| {
-        let seg = segment(&cloud, config, &NoProgress);
-        let score = label_score(&seg, cloud.len(), &scene.labels);
+        let score = segment_score(&cloud, &scene.labels, config);
         (score.ari, best_iou(&score, 1))
     };
     let (ari, sphere) = run(&SegmentConfig::default());

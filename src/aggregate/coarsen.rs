@@ -230,10 +230,10 @@ pub fn interpolation(level: &Level, coarse_of: &[u32], params: &CoarsenParams) -
     // offsets[i + 1] first holds row i's end relative to its chunk's region.
     let mut offsets = vec![0usize; n + 1];
     let row_cuts: Vec<usize> = (0..=nchunks).map(|c| (c * chunk).min(n)).collect();
-    let lens: Vec<usize> = super::galerkin::split_rows(&mut cols, &starts, 0)
+    let lens: Vec<usize> = crate::graph::split_at_cuts(&mut cols, &starts)
         .into_par_iter()
-        .zip(super::galerkin::split_rows(&mut vals, &starts, 0))
-        .zip(super::galerkin::split_rows(&mut offsets[1..], &row_cuts, 0))
+        .zip(crate::graph::split_at_cuts(&mut vals, &starts))
+        .zip(crate::graph::split_at_cuts(&mut offsets[1..], &row_cuts))
         .enumerate()
         .map(|(c, ((cols, vals), ends))| {
             let mut len = 0;

@@ -11,6 +11,7 @@
 //! ```
 
 use super::level::{EntryCounts, Level, SparseRows};
+use crate::graph::split_at_cuts;
 use rayon::prelude::*;
 
 /// Coarse couplings, counts and their diagonals.
@@ -433,7 +434,7 @@ fn expand_in_parts(n: usize, up: ChunkRows, parts: usize) -> CoarseGraph {
     // Each range counts its own entries' mirrors and lists (row, place in row) of the entries
     // that cross into a later range.
     let mut own = vec![0u32; n];
-    let crossing: Vec<Vec<(u32, u32)>> = split_rows(&mut own, &bounds, 0)
+    let crossing: Vec<Vec<(u32, u32)>> = split_at_cuts(&mut own, &bounds)
         .into_par_iter()
         .enumerate()
         .map(|(p, own)| {
@@ -483,10 +484,10 @@ fn expand_in_parts(n: usize, up: ChunkRows, parts: usize) -> CoarseGraph {
     // Own mirrors: each range in its own slice, its rows' lower parts after their crossing
     // entries; scanning rows k ascending fills each row l's part in ascending k.
     let cuts: Vec<usize> = bounds.iter().map(|&r| offsets[r]).collect();
-    let slices = split_rows(&mut cols, &cuts, 0)
+    let slices = split_at_cuts(&mut cols, &cuts)
         .into_iter()
-        .zip(split_rows(&mut w, &cuts, 0))
-        .zip(split_rows(&mut c, &cuts, 0))
+        .zip(split_at_cuts(&mut w, &cuts))
+        .zip(split_at_cuts(&mut c, &cuts))
         .enumerate()
         .collect::<Vec<_>>();
     slices.into_par_iter().for_each(|(p, ((cols, w), c))| {
@@ -530,21 +531,6 @@ fn expand_in_parts(n: usize, up: ChunkRows, parts: usize) -> CoarseGraph {
         internal: diag_w,
         count_internal: diag_c,
     }
-}
-
-/// `v` cut at `cuts[1..parts]` (`cuts[0]` = 0 and `cuts[parts]` = `v.len()` relative to
-/// `offset`, the index of `v[0]`): one mutable slice per range.
-pub(super) fn split_rows<'a, T>(v: &'a mut [T], cuts: &[usize], offset: usize) -> Vec<&'a mut [T]> {
-    let mut out = Vec::with_capacity(cuts.len().saturating_sub(1));
-    let mut rest = v;
-    let mut at = offset;
-    for &cut in &cuts[1..] {
-        let (head, tail) = rest.split_at_mut(cut - at);
-        out.push(head);
-        rest = tail;
-        at = cut;
-    }
-    out
 }
 
 #[cfg(test)]

@@ -24,16 +24,30 @@ pub fn row_blocks_mut<'a, T>(
     rows: usize,
 ) -> Vec<(usize, &'a mut [T])> {
     let n = offsets.len().saturating_sub(1);
+    if n == 0 {
+        return Vec::new();
+    }
     let rows = rows.max(1);
-    let mut blocks = Vec::with_capacity(n.div_ceil(rows));
-    let mut rest = data;
-    for first in (0..n).step_by(rows) {
-        let end = (first + rows).min(n);
-        let (block, tail) = std::mem::take(&mut rest).split_at_mut(offsets[end] - offsets[first]);
-        blocks.push((first, block));
+    let firsts: Vec<usize> = (0..n).step_by(rows).collect();
+    let cuts: Vec<usize> = firsts
+        .iter()
+        .map(|&r| offsets[r] - offsets[0])
+        .chain([offsets[n] - offsets[0]])
+        .collect();
+    firsts.into_iter().zip(split_at_cuts(data, &cuts)).collect()
+}
+
+/// `v` cut at `cuts` (ascending, `cuts[0]` = 0 and the last `v.len()`): one mutable slice per
+/// range, so ranges can be filled in parallel.
+pub fn split_at_cuts<'a, T>(v: &'a mut [T], cuts: &[usize]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(cuts.len().saturating_sub(1));
+    let mut rest = v;
+    for w in cuts.windows(2) {
+        let (head, tail) = std::mem::take(&mut rest).split_at_mut(w[1] - w[0]);
+        out.push(head);
         rest = tail;
     }
-    blocks
+    out
 }
 
 /// The rows a block of [`row_blocks_mut`] holds in the parallel passes over a graph's entries.
