@@ -637,6 +637,9 @@ pub struct SegmentConfig {
     /// With `Rest::Connected` and `Rest::Planes`: how the label boundaries are moved onto the
     /// creases.
     pub snap: crate::extract::partition::Snap,
+    /// With `Rest::Connected` on point sets with oriented normals: how the label boundaries are
+    /// moved onto the surfaces their points lie on (`extract::refit`), after `snap`.
+    pub refit: crate::extract::refit::Refit,
     /// With `Rest::Planes`: when two neighbouring segments are one plane.
     pub planes: crate::extract::planes::PlaneMerge,
     /// Levels to write as `level_<m>` partitions.
@@ -666,6 +669,17 @@ pub struct FeatureReport {
     pub bbox: [[f64; 3]; 2],
 }
 
+/// What [`crate::extract::refit::refit_boundaries`] measured and did.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct RefitReport {
+    /// σ̂, the noise its distances are counted in (absolute units).
+    pub noise: f64,
+    /// The point spacing h̄ its radius is counted in (absolute units).
+    pub spacing: f64,
+    /// Points moved to another label.
+    pub moved: usize,
+}
+
 /// The result of `segment`.
 #[derive(Debug)]
 pub struct Segmentation {
@@ -689,6 +703,8 @@ pub struct Segmentation {
     pub rescale: crate::aggregate::stats::Rescale,
     /// With `Rest::Planes`: the level the merge started from and what it did.
     pub plane_merge: Option<crate::extract::planes::PlaneMergeReport>,
+    /// What the boundary refit measured and did (`None` when it did not run).
+    pub refit: Option<RefitReport>,
     /// Seconds per stage of the hierarchy.
     pub timings: Vec<Timing>,
     /// How the level-0 areas were chosen.
@@ -904,6 +920,44 @@ pub fn segment(
             }
         }
     };
+    laps.lap("label");
+    // Then the boundaries onto the surfaces, on point sets with oriented normals: a mesh's rows
+    // are its edges, not the k nearest the scale reads, and a move needs the side a surface faces.
+    let mut refit = None;
+    let graph_label = match graph_label {
+        Some(label)
+            if config.rest == partition::Rest::Connected
+                && config.refit.sweeps > 0
+                && features.report.graph.mesh.is_none()
+                && features.geometry.oriented
+                && label.iter().any(|&l| l != label[0]) =>
+        {
+            let l0 = &pyramid.levels[0];
+            let graph = (&l0.coupling.offsets[..], &l0.coupling.cols[..]);
+            match crate::extract::refit::Scale::from_graph(graph, &l0.centroid, config.features.k) {
+                Some(scale) => {
+                    let mut moved_labels: Vec<u64> = label.iter().map(|&l| l as u64).collect();
+                    let moved = crate::extract::refit::refit_boundaries(
+                        &mut moved_labels,
+                        graph,
+                        &l0.centroid,
+                        normals,
+                        scale,
+                        config.refit,
+                    );
+                    refit = Some(RefitReport {
+                        noise: scale.noise,
+                        spacing: scale.area_per_point.sqrt(),
+                        moved,
+                    });
+                    Some(partition::densify(moved_labels))
+                }
+                None => Some(label),
+            }
+        }
+        other => other,
+    };
+    laps.lap("refit");
     pyramid.drop_couplings();
     features.xyz = std::mem::take(&mut pyramid.levels[0].centroid);
     if features.geometry.normals.is_empty() {
@@ -981,6 +1035,7 @@ pub fn segment(
         detect: detect_params,
         rescale: rescale_applied,
         plane_merge,
+        refit,
         timings: laps.timings,
         point_area: point_area_report,
     }

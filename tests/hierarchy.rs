@@ -638,6 +638,9 @@ fn bad_hierarchy_parameters_are_refused() {
         (vec!["--interp-max", "0"], "--interp-max"),
         (vec!["--concave-large", "1.5"], "--concave-large"),
         (vec!["--snap-nu", "0"], "--snap-nu"),
+        (vec!["--refit-radius", "1"], "--refit-radius"),
+        (vec!["--refit-within", "0"], "--refit-within"),
+        (vec!["--refit-beyond", "0"], "--refit-beyond"),
         (vec!["--planar", "--rescale", "none"], "--planar"),
         (vec!["--nu-r", "-2"], "--nu-r"),
         (vec!["--rho-k", "-1"], "--rho-k"),
@@ -1287,5 +1290,32 @@ fn oriented_normals_keep_the_box_of_the_eight_part_scene_whole() {
     assert!(
         plain_box < box_iou - 0.05,
         "unoriented: box IoU {plain_box} against {box_iou}"
+    );
+}
+
+#[test]
+fn boundaries_refitted_to_the_surfaces_give_the_parts_their_feet_back() {
+    // Layout 1 at 100k points, noise 0.3% of its diagonal: the spheres sink into the slab and
+    // meet it at about 30°, so the band above each contact lies within the noise of the slab's
+    // plane, and the slab's label took 600–750 points of parts 1 and 5, up to 8–16 spacings from
+    // the contact. On their own surfaces and off the slab's, they go back (`extract::refit`):
+    // ARI 0.905 → 0.944, parts 1 and 5 0.82 / 0.81 → 0.94 / 0.91.
+    let parts = synthetic::random_layout(1);
+    let (scene, cloud) = grid_scene(&parts, 100_000, 0.003, 1.0, 1);
+    let run = |config: &SegmentConfig| {
+        let score = segment_score(&cloud, &scene.labels, config);
+        (score.ari, best_iou(&score, 1), best_iou(&score, 5))
+    };
+    let (ari, one, five) = run(&SegmentConfig::default());
+    assert!(
+        ari >= 0.93 && one >= 0.9 && five >= 0.9,
+        "ARI {ari}, parts 1 / 5 {one} / {five}"
+    );
+    let mut without = SegmentConfig::default();
+    without.refit.sweeps = 0;
+    let (ari, one, five) = run(&without);
+    assert!(
+        ari < 0.915 && one < 0.85 && five < 0.85,
+        "without: ARI {ari}, parts 1 / 5 {one} / {five}"
     );
 }

@@ -2,6 +2,10 @@
 
 use crate::aggregate::coarsen::INTERP_MAX as INTERP_MAX_DEFAULT;
 use crate::extract::partition::{SNAP_NU as SNAP_NU_DEFAULT, SNAP_SWEEPS as SNAP_SWEEPS_DEFAULT};
+use crate::extract::refit::{
+    REFIT_BEYOND as REFIT_BEYOND_DEFAULT, REFIT_RADIUS as REFIT_RADIUS_DEFAULT,
+    REFIT_SWEEPS as REFIT_SWEEPS_DEFAULT, REFIT_WITHIN as REFIT_WITHIN_DEFAULT,
+};
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -460,6 +464,29 @@ pub struct HierarchyArgs {
     /// label, θ the angle between the two normals (radians, unoriented; must be > 0)
     #[arg(long, value_name = "NU", default_value_t = SNAP_NU_DEFAULT)]
     pub snap_nu: f64,
+    /// With --rest connected, on point sets: sweeps that move label boundaries onto the surfaces
+    /// the points lie on, after --snap-sweeps. Where a part meets its neighbour at a shallow
+    /// angle, noise leaves the part's foot to the neighbour; near every boundary, each label's
+    /// surface is fitted (a quadric, over --refit-radius), and a point moves to a neighbouring
+    /// label when it lies on that label's surface (--refit-within) and outside its own
+    /// (--refit-beyond), both in units of the noise the input was measured to have. Points move
+    /// only within about a radius of the boundaries as the hierarchy drew them. Needs oriented
+    /// normals (not with --orient none); meshes are left as they are. 0 leaves the boundaries
+    /// where --snap-sweeps put them
+    #[arg(long, value_name = "N", default_value_t = REFIT_SWEEPS_DEFAULT)]
+    pub refit_sweeps: usize,
+    /// The radius of the surface fits of --refit-sweeps, in point spacings (√ of the area per
+    /// point; must be ≥ 2). Larger fits are steadier under noise but bend less with the surface
+    #[arg(long, value_name = "SPACINGS", default_value_t = REFIT_RADIUS_DEFAULT)]
+    pub refit_radius: f64,
+    /// --refit-sweeps moves a point onto a label's surface only when it lies within this many
+    /// noise standard deviations of it (> 0)
+    #[arg(long, value_name = "SIGMAS", default_value_t = REFIT_WITHIN_DEFAULT)]
+    pub refit_within: f64,
+    /// ... and only off its own label's surface when it lies more than this many noise standard
+    /// deviations outside it, on the side its normals face (> 0)
+    #[arg(long, value_name = "SIGMAS", default_value_t = REFIT_BEYOND_DEFAULT)]
+    pub refit_beyond: f64,
     /// With --rest aggregates: the level whose aggregates label the points no part claims
     /// (default: the top level). With --rest planes: the level the merging starts from
     /// (default: the coarsest level with at least 1/s1 aggregates; the top level if none has).

@@ -217,6 +217,21 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
         h.snap_nu > 0.0 && h.snap_nu.is_finite(),
         || format!("{} must be a positive number", h.snap_nu),
     )?;
+    check(
+        "--refit-radius",
+        h.refit_radius >= 2.0 && h.refit_radius.is_finite(),
+        || format!("{} must be a number of point spacings ≥ 2", h.refit_radius),
+    )?;
+    check(
+        "--refit-within",
+        h.refit_within > 0.0 && h.refit_within.is_finite(),
+        || format!("{} must be a positive number", h.refit_within),
+    )?;
+    check(
+        "--refit-beyond",
+        h.refit_beyond > 0.0 && h.refit_beyond.is_finite(),
+        || format!("{} must be a positive number", h.refit_beyond),
+    )?;
     check("--interp-max", h.interp_max >= 1, || {
         format!("{} must be at least 1", h.interp_max)
     })?;
@@ -426,6 +441,12 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
         snap: crate::extract::partition::Snap {
             sweeps: h.snap_sweeps,
             nu: h.snap_nu,
+        },
+        refit: crate::extract::refit::Refit {
+            sweeps: h.refit_sweeps,
+            radius: h.refit_radius,
+            within: h.refit_within,
+            beyond: h.refit_beyond,
         },
         planes,
         output_levels: h.levels.clone(),

@@ -344,6 +344,8 @@ struct SegmentJson<'a> {
     segments: usize,
     #[serde(skip_serializing_if = "Option::is_none")]
     plane_merge: Option<crate::extract::planes::PlaneMergeReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    boundary_refit: Option<pipeline::RefitReport>,
     hierarchy_timings: &'a [pipeline::Timing],
     renamed_properties: &'a [(String, String)],
     output_format: &'a str,
@@ -401,6 +403,7 @@ fn segment(a: &SegmentArgs, quiet: bool) -> Result<()> {
             salient_features: &seg.detected,
             segments,
             plane_merge: seg.plane_merge,
+            boundary_refit: seg.refit,
             hierarchy_timings: &seg.timings,
             renamed_properties: &summary.renamed,
             output_format: &summary.format,

@@ -5,3 +5,4 @@ pub mod detect;
 pub mod partition;
 pub mod planes;
 pub mod refine;
+pub mod refit;
