@@ -1299,7 +1299,7 @@ fn boundaries_refitted_to_the_surfaces_give_the_parts_their_feet_back() {
     // meet it at about 30°, so the band above each contact lies within the noise of the slab's
     // plane, and the slab's label took 600–750 points of parts 1 and 5, up to 8–16 spacings from
     // the contact. On their own surfaces and off the slab's, they go back (`extract::refit`):
-    // ARI 0.905 → 0.944, parts 1 and 5 0.82 / 0.81 → 0.94 / 0.91.
+    // ARI 0.905 → 0.952, parts 1 and 5 0.82 / 0.81 → 0.95 / 0.93.
     let parts = synthetic::random_layout(1);
     let (scene, cloud) = grid_scene(&parts, 100_000, 0.003, 1.0, 1);
     let run = |config: &SegmentConfig| {
