@@ -934,7 +934,18 @@ pub fn segment(
         {
             let l0 = &pyramid.levels[0];
             let graph = (&l0.coupling.offsets[..], &l0.coupling.cols[..]);
-            match crate::extract::refit::Scale::from_graph(graph, &l0.centroid, config.features.k) {
+            // `--geom-k auto` measured the scale already, the same way (the 20 nearest, which
+            // are the graph's rows at the default k); otherwise it is read from the graph.
+            let scale = match features.report.scale {
+                Some(s) if config.features.k == 20 => Some(crate::extract::refit::Scale {
+                    noise: s.noise,
+                    area_per_point: s.area_per_point,
+                }),
+                _ => {
+                    crate::extract::refit::Scale::from_graph(graph, &l0.centroid, config.features.k)
+                }
+            };
+            match scale {
                 Some(scale) => {
                     let mut moved_labels: Vec<u64> = label.iter().map(|&l| l as u64).collect();
                     let moved = crate::extract::refit::refit_boundaries(

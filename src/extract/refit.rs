@@ -28,9 +28,9 @@
 //!   (a slab piece with its side) gave its top to the piece beside it (25k, 0.05%: 0.741 →
 //!   0.688); a foot lies outside the ground it rests on.
 //! - Near the boundaries the hierarchy drew only: without that cap labels crept over their
-//!   neighbours sweep after sweep at 1M points and 0.3% noise (layout
-//!   1: ARI 0.931 with 8 sweeps, 0.875 with 32; with the cap 0.932 and 0.927). Fitting M's
-//!   surface without its points near L's as well changed no sweep's means with the cap.
+//!   neighbours sweep after sweep at 1M points and 0.3% noise (layout 1, within 1.5: ARI 0.931
+//!   with 8 sweeps, 0.875 with 32; with the cap 0.932 and 0.927). Fitting M's surface without
+//!   its points near L's as well changed no sweep's means with the cap.
 
 use rayon::prelude::*;
 
@@ -429,17 +429,6 @@ fn decide_cell(
     params: &Refit,
 ) -> Vec<(u32, u64)> {
     let own = &order[cells[c].1..cells[c].2];
-    let first = label[own[0] as usize];
-    if own.iter().all(|&i| label[i as usize] == first) && {
-        // A cell of one label moves nothing unless its block holds another.
-        neighbours(cells[c].0).iter().all(|&b| {
-            order[cells[b].1..cells[b].2]
-                .iter()
-                .all(|&i| label[i as usize] == first)
-        })
-    } {
-        return Vec::new();
-    }
     // The block's points by label (labels ascending, points in cell order).
     let mut block: Vec<(u64, u32)> = neighbours(cells[c].0)
         .iter()
