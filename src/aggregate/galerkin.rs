@@ -59,8 +59,8 @@ struct Scratch {
     /// Fine node → its A row in this chunk (`u32::MAX` when none); all unset between chunks.
     slot_of: Vec<u32>,
     a_cols: Vec<u32>,
-    a_w: Vec<f64>,
-    a_c: Vec<f64>,
+    /// The A rows' (coupling, count) sums, interleaved as the row's are.
+    a_s: Vec<[f64; 2]>,
     a_lens: Vec<usize>,
     children: Vec<u32>,
     /// The row being accumulated (an A row, or row k of PᵀA).
@@ -79,8 +79,7 @@ impl Scratch {
             self.slot_of = vec![u32::MAX; fine];
         }
         self.a_cols.clear();
-        self.a_w.clear();
-        self.a_c.clear();
+        self.a_s.clear();
         self.a_lens.clear();
         self.children.clear();
     }
@@ -172,12 +171,16 @@ pub fn galerkin<F: Fn(usize, usize) -> f64 + Sync>(
 
 /// A row being accumulated: columns in first-touch order and their two sums (coupling, count),
 /// plus [`SPARES`] spare slots at the end for the terms [`scatter`] filters out. The sums are
-/// zero between rows.
+/// zero between rows. Each entry's two sums are one `[f64; 2]` (and so are the A rows'): one
+/// cache line a term and one two-lane add and multiply, where two arrays took two of each. The
+/// same sums to the bit; on the 100k-point bumpy sphere, single-threaded under cachegrind, the
+/// products' instructions went 1,464M → 1,311M and their data reads 409M → 316M, writes 136M →
+/// 106M (`segment` in all 5,859M → 5,683M instructions); wall time moved within this host's
+/// noise.
 #[derive(Default)]
 struct RowBuf {
     cols: Vec<u32>,
-    w: Vec<f64>,
-    c: Vec<f64>,
+    s: Vec<[f64; 2]>,
 }
 
 /// Spare slots a row keeps for filtered terms, taken in turn. With one, consecutive filtered
@@ -191,8 +194,7 @@ impl RowBuf {
         let n = distinct + SPARES;
         if self.cols.len() < n {
             self.cols.resize(n, 0);
-            self.w.resize(n, 0.0);
-            self.c.resize(n, 0.0);
+            self.s.resize(n, [0.0; 2]);
         }
     }
 
@@ -205,11 +207,9 @@ impl RowBuf {
 
     /// Zeroes the first `len` sums and the spare slots, for the next row.
     fn clear(&mut self, len: usize) {
-        self.w[..len].fill(0.0);
-        self.c[..len].fill(0.0);
-        let spare = self.w.len().saturating_sub(SPARES);
-        self.w[spare..].fill(0.0);
-        self.c[spare..].fill(0.0);
+        self.s[..len].fill([0.0; 2]);
+        let spare = self.s.len().saturating_sub(SPARES);
+        self.s[spare..].fill([0.0; 2]);
     }
 }
 
@@ -227,15 +227,15 @@ impl RowBuf {
 #[inline(always)]
 fn scatter(
     row_cols: &[u32],
-    terms: impl Iterator<Item = (f64, f64)>,
+    terms: impl Iterator<Item = [f64; 2]>,
     floor: usize,
     pos: &mut [u32],
     buf: &mut RowBuf,
     len: &mut usize,
 ) {
-    let (cols, sw, sc) = (&mut buf.cols[..], &mut buf.w[..], &mut buf.c[..]);
+    let (cols, sums) = (&mut buf.cols[..], &mut buf.s[..]);
     let spare = cols.len() - SPARES;
-    for (t, (&l, (tw, tc))) in row_cols.iter().zip(terms).enumerate() {
+    for (t, (&l, [tw, tc])) in row_cols.iter().zip(terms).enumerate() {
         let keep = l as usize >= floor;
         let q = pos[l as usize];
         let new = q == u32::MAX;
@@ -247,8 +247,9 @@ fn scatter(
             q as usize
         };
         cols[at] = l;
-        sw[at] += tw;
-        sc[at] += tc;
+        let sum = &mut sums[at];
+        sum[0] += tw;
+        sum[1] += tc;
         pos[l as usize] = if keep { at as u32 } else { u32::MAX };
         *len += (keep && new) as usize;
     }
@@ -279,8 +280,7 @@ fn chunk_products<F: Fn(usize, usize) -> f64>(
         pos,
         slot_of,
         a_cols,
-        a_w,
-        a_c,
+        a_s,
         a_lens,
         children,
         row,
@@ -318,20 +318,19 @@ fn chunk_products<F: Fn(usize, usize) -> f64>(
             let (wi, ci) = (level.internal_at(i), level.count_internal_at(i));
             if wi > 0.0 || ci > 0.0 {
                 let (pc, pv) = p.row(i);
-                let terms = pv.iter().map(|&x| (wi * x, ci * x));
+                let terms = pv.iter().map(|&x| [wi * x, ci * x]);
                 scatter(pc, terms, floor, pos, row, &mut len);
             }
             for x in s..e {
                 let cnt = counts.map_or(1.0, |c| c[x] as f64);
                 let (pc, pv) = p.row(w.cols[x] as usize);
                 let wij = f64::from(w.vals[x]);
-                let terms = pv.iter().map(|&x| (wij * x, cnt * x));
+                let terms = pv.iter().map(|&x| [wij * x, cnt * x]);
                 scatter(pc, terms, floor, pos, row, &mut len);
             }
             row.unmark(len, pos);
             a_cols.extend_from_slice(&row.cols[..len]);
-            a_w.extend_from_slice(&row.w[..len]);
-            a_c.extend_from_slice(&row.c[..len]);
+            a_s.extend_from_slice(&row.s[..len]);
             a_lens.push(a_cols.len());
             row.clear(len);
         }
@@ -352,8 +351,7 @@ fn chunk_products<F: Fn(usize, usize) -> f64>(
         let mut len = 0;
         for (&i, &p_ik) in kids.iter().zip(pk) {
             let (s, e) = a_row(slot_of[i as usize] as usize);
-            let terms = a_w[s..e].iter().zip(&a_c[s..e]);
-            let terms = terms.map(|(&aw, &ac)| (p_ik * aw, p_ik * ac));
+            let terms = a_s[s..e].iter().map(|&[aw, ac]| [p_ik * aw, p_ik * ac]);
             scatter(&a_cols[s..e], terms, k, pos, row, &mut len);
         }
         row.unmark(len, pos);
@@ -368,7 +366,7 @@ fn chunk_products<F: Fn(usize, usize) -> f64>(
         let (mut diag_w, mut diag_c) = (0.0, 0.0);
         for &key in order.iter() {
             let e = (key & u64::from(u32::MAX)) as usize;
-            let (l, sw, sc) = (row.cols[e], row.w[e], row.c[e]);
+            let (l, [sw, sc]) = (row.cols[e], row.s[e]);
             if l as usize == k {
                 diag_w = sw;
                 diag_c = sc;
