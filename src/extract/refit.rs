@@ -56,7 +56,9 @@ pub const REFIT_RADIUS: f64 = 7.0;
 /// The default [`Refit::within`]. Measured (grid / seed-2 / held-out sweeps, mean ARI / mean
 /// worst / parts found): 1.5 0.946 / 0.889 / 148, 0.949 / 0.876 / 147, 0.975 / 0.883 / 21; 2.0
 /// 0.948 / 0.891 / 149, 0.951 / 0.877 / 148, 0.978 / 0.887 / 21; 2.5 0.949 / 0.893 / 149, 0.952
-/// / 0.878 / 148, 0.979 / 0.888 / 21. `REFIT_BEYOND` 2.0 instead of 2.5: grid 0.945 / 0.888 /
+/// / 0.878 / 148, 0.979 / 0.888 / 21; 3.0 0.949 / 0.892 / 148, 0.952 / 0.878 / 148, 0.979 /
+/// 0.888 / 21; 4.0 0.947 / 0.892 / 147, 0.951 / 0.877 / 147, 0.980 / 0.889 / 21 (the trend
+/// ends at 2.5). `REFIT_BEYOND` 2.0 instead of 2.5: grid 0.945 / 0.888 /
 /// 148; `REFIT_RADIUS` 5 / 10 instead of 7: 0.943 / 0.886 / 145 and 0.939 / 0.880 / 141 (all
 /// with within 1.5).
 pub const REFIT_WITHIN: f64 = 2.5;
