@@ -1,5 +1,6 @@
 //! Comparing a segmentation with ground truth: adjusted Rand index, per-part best IoU, purity,
-//! coverage. Pure functions over two label arrays of the same points.
+//! coverage; and, with [`normal_score`], normals with true normals (how many point inside out).
+//! Pure functions over arrays of the same points.
 
 use std::collections::HashMap;
 
@@ -20,6 +21,68 @@ pub struct Score {
     pub coverage: f64,
     /// Number of predicted segments.
     pub segments: usize,
+}
+
+/// How estimated normals compare with true ones (`hagg score --normals`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct NormalScore {
+    /// Points where both normals are defined (and the truth is not ignored).
+    pub compared: usize,
+    /// Of those, the normals pointing against the truth (negative dot product): inside out.
+    pub inside_out: usize,
+    /// `inside_out / compared` (0 when nothing was compared).
+    pub share_inside_out: f64,
+    /// The median angle between the two normals as lines (whatever their signs), in degrees:
+    /// the estimate's error apart from its orientation.
+    pub median_line_angle_degrees: f64,
+    /// Per ground-truth part: (part id, compared, inside out).
+    pub parts: Vec<(i64, usize, usize)>,
+}
+
+/// Compares `estimated` normals with `truth` normals point by point, per part of `parts` (the
+/// points whose part is `ignore` are left out, and so are those where either normal has a
+/// non-finite or zero component sum of squares). Unit length is not assumed.
+pub fn normal_score(
+    estimated: &[[f32; 3]],
+    truth: &[[f32; 3]],
+    parts: &[i64],
+    ignore: Option<i64>,
+) -> NormalScore {
+    let mut per: std::collections::BTreeMap<i64, (usize, usize)> = Default::default();
+    let mut angles = Vec::new();
+    for ((e, t), &part) in estimated.iter().zip(truth).zip(parts) {
+        if Some(part) == ignore {
+            continue;
+        }
+        let (e, t) = (e.map(f64::from), t.map(f64::from));
+        let dot = e[0] * t[0] + e[1] * t[1] + e[2] * t[2];
+        let (le, lt) = (
+            (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt(),
+            (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt(),
+        );
+        if !(dot.is_finite() && le > 0.0 && lt > 0.0) {
+            continue;
+        }
+        let entry = per.entry(part).or_default();
+        entry.0 += 1;
+        entry.1 += (dot < 0.0) as usize;
+        angles.push((dot.abs() / (le * lt)).min(1.0).acos().to_degrees());
+    }
+    let compared: usize = per.values().map(|v| v.0).sum();
+    let inside_out: usize = per.values().map(|v| v.1).sum();
+    let median_line_angle_degrees = if angles.is_empty() {
+        0.0
+    } else {
+        let m = angles.len() / 2;
+        *angles.select_nth_unstable_by(m, f64::total_cmp).1
+    };
+    NormalScore {
+        compared,
+        inside_out,
+        share_inside_out: inside_out as f64 / compared.max(1) as f64,
+        median_line_angle_degrees,
+        parts: per.into_iter().map(|(p, (c, i))| (p, c, i)).collect(),
+    }
 }
 
 fn choose2(n: u64) -> f64 {
@@ -133,6 +196,24 @@ mod tests {
         let b = [0, 0, 1, 1, 2, 2];
         let s = score(&a, &b, None);
         assert!((s.ari - 0.242_424_242).abs() < 1e-6, "{}", s.ari);
+    }
+
+    #[test]
+    fn normals_against_the_truth_count_as_inside_out_per_part() {
+        let truth = [[0.0, 0.0, 1.0]; 5];
+        let estimated = [
+            [0.0, 0.0, 2.0],  // right, not unit length
+            [0.0, 0.0, -1.0], // inside out
+            [1.0, 0.0, 0.0],  // perpendicular: not inside out, 90° off as a line
+            [f32::NAN, 0.0, 0.0],
+            [0.0, 0.0, -1.0], // ignored
+        ];
+        let s = normal_score(&estimated, &truth, &[0, 0, 1, 1, -1], Some(-1));
+        assert_eq!((s.compared, s.inside_out), (3, 1));
+        assert!((s.share_inside_out - 1.0 / 3.0).abs() < 1e-12);
+        assert_eq!(s.parts, vec![(0, 2, 1), (1, 1, 0)]);
+        // Line angles 0, 0, 90: the median is 0 (the sign does not count).
+        assert_eq!(s.median_line_angle_degrees, 0.0);
     }
 
     #[test]

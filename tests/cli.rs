@@ -287,3 +287,79 @@ fn generate_writes_scenes_with_ground_truth_and_falloff() {
         &["--falloff", "0.5"],
     );
 }
+
+#[test]
+fn score_counts_normals_inside_out_against_generated_true_normals() {
+    let dir = tempdir("score-normals");
+    let (truth, bare, feat) = (
+        dir.join("truth.ply"),
+        dir.join("bare.ply"),
+        dir.join("f.ply"),
+    );
+    let scene = [
+        "generate",
+        "sphere-on-cube",
+        "-n",
+        "20000",
+        "--seed",
+        "3",
+        "-q",
+    ];
+    for (file, extra) in [(&truth, Some("--normals")), (&bare, None)] {
+        let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = scene.iter().map(|a| a as _).collect();
+        args.extend([&"-o" as &dyn AsRef<std::ffi::OsStr>, file]);
+        if let Some(e) = &extra {
+            args.push(e);
+        }
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 0, "{err}");
+    }
+    let (code, _, err) = run(&[&"features", &bare, &"-o", &feat, &"-q"]);
+    assert_eq!(code, 0, "{err}");
+    let normals = |input: &std::path::Path| -> serde_json::Value {
+        let (code, out, err) = run(&[
+            &"score",
+            &input,
+            &"--truth",
+            &truth,
+            &"--truth-property",
+            &"part",
+            &"--property",
+            &"part",
+            &"--normals",
+            &"--json",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        serde_json::from_str::<serde_json::Value>(&out).unwrap()["normals"].clone()
+    };
+    // The truth against itself: nothing inside out, no angle.
+    let own = normals(&truth);
+    assert_eq!(own["inside_out"], 0);
+    assert_eq!(own["median_line_angle_degrees"], 0.0);
+    // The propagated normals: almost all outward (the sphere's cap at the contact is the known
+    // exception), a fraction of a degree to a few off as lines, both parts listed.
+    let f = normals(&feat);
+    let points = own["compared"].as_u64().unwrap();
+    assert_eq!(f["compared"].as_u64().unwrap(), points);
+    assert!(f["share_inside_out"].as_f64().unwrap() < 0.05, "{f}");
+    assert!(
+        f["median_line_angle_degrees"].as_f64().unwrap() < 5.0,
+        "{f}"
+    );
+    assert_eq!(f["parts"].as_array().unwrap().len(), 2, "{f}");
+    // A file without normals is refused, naming it.
+    fails_with(
+        &[
+            &"score",
+            &bare,
+            &"--truth",
+            &truth,
+            &"--truth-property",
+            &"part",
+            &"--property",
+            &"part",
+            &"--normals",
+        ],
+        &["bare.ply", "no normals"],
+    );
+}

@@ -632,6 +632,11 @@ pub struct ScoreArgs {
     /// Truth value meaning "no ground truth" (such points are not scored), e.g. -1.
     #[arg(long, allow_negative_numbers = true, value_name = "VALUE")]
     pub ignore: Option<i64>,
+    /// Also compare the input's normals with the truth file's (nx ny nz in both, e.g. from
+    /// `hagg generate --normals`): how many point against the truth (inside out), overall and
+    /// per part, and the median angle between them as lines.
+    #[arg(long)]
+    pub normals: bool,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,

@@ -449,9 +449,32 @@ fn score(a: &ScoreArgs) -> Result<()> {
     let predicted = int_property(&cloud, &a.input, &a.property)?;
     let truth = int_property(&truth_cloud, &a.truth, &a.truth_property)?;
     let s = crate::score::score(&predicted, &truth, a.ignore);
+    let normals = if a.normals {
+        let of = |c: &PointCloud, path: &std::path::Path| {
+            c.normals.clone().ok_or_else(|| {
+                anyhow::anyhow!(
+                    "{}: no normals (nx ny nz) to compare (--normals)",
+                    path.display()
+                )
+            })
+        };
+        let (estimated, true_normals) = (of(&cloud, &a.input)?, of(&truth_cloud, &a.truth)?);
+        Some(crate::score::normal_score(
+            &estimated,
+            &true_normals,
+            &truth,
+            a.ignore,
+        ))
+    } else {
+        None
+    };
     let mut out = std::io::stdout().lock();
     if a.json {
-        writeln!(out, "{}", serde_json::to_string_pretty(&s)?)?;
+        let mut v = serde_json::to_value(&s)?;
+        if let Some(n) = &normals {
+            v["normals"] = serde_json::to_value(n)?;
+        }
+        writeln!(out, "{}", serde_json::to_string_pretty(&v)?)?;
     } else {
         writeln!(
             out,
@@ -474,6 +497,28 @@ fn score(a: &ScoreArgs) -> Result<()> {
         writeln!(out, "  part      points  best IoU")?;
         for (p, n, iou) in &s.parts {
             writeln!(out, "  {p:>4} {n:>11}  {iou:.3}")?;
+        }
+        if let Some(n) = &normals {
+            writeln!(
+                out,
+                "normals against the truth's, {} points compared",
+                n.compared
+            )?;
+            writeln!(
+                out,
+                "  inside out           {} ({:.2}%)",
+                n.inside_out,
+                100.0 * n.share_inside_out
+            )?;
+            writeln!(
+                out,
+                "  median line angle    {:.2}°",
+                n.median_line_angle_degrees
+            )?;
+            writeln!(out, "  part    compared  inside out")?;
+            for (p, c, i) in &n.parts {
+                writeln!(out, "  {p:>4} {c:>11}  {i}")?;
+            }
         }
     }
     Ok(())
