@@ -39,9 +39,10 @@ pub struct NormalScore {
     pub parts: Vec<(i64, usize, usize)>,
 }
 
-/// Compares `estimated` normals with `truth` normals point by point, per part of `parts` (the
+/// Compares `estimated` normals with `truth` normals point by point, per part of `parts`. The
 /// points whose part is `ignore` are left out, and so are those where either normal has a
-/// non-finite or zero component sum of squares). Unit length is not assumed.
+/// non-finite component or zero length (an undefined estimate is NaN). Unit length is not
+/// assumed.
 pub fn normal_score(
     estimated: &[[f32; 3]],
     truth: &[[f32; 3]],
