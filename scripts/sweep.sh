@@ -13,6 +13,8 @@
 #   HAGG=/other/build/hagg scripts/sweep.sh          # a given binary (no cargo build)
 #   SCENES="blocks:1 blocks:2 blocks:3" TRUTH=face SEGMENT_ARGS=--planar scripts/sweep.sh
 #                                                    # planes as the truth (city blocks)
+#   ROTATE=1 scripts/sweep.sh                        # the same scenes turned 1° about z: how
+#                                                    # much the figures move when nothing should
 #
 # Noise is the standard deviation along the normal as a fraction of the scene's bounding-box
 # diagonal; falloff is the ratio of densest to sparsest density (LiDAR-like, 1 = uniform).
@@ -25,6 +27,7 @@ SCENES=${SCENES:-"eight-parts layout:1 layout:2"}
 SEEDS=${SEEDS:-"1"}
 SEGMENT_ARGS=${SEGMENT_ARGS:-}
 TRUTH=${TRUTH:-part}
+ROTATE=${ROTATE:-0}
 OUT=${OUT:-bench-out/sweep}
 mkdir -p "$OUT"
 # Per-run scratch files, so sweeps with different options can share $OUT (and its scenes).
@@ -37,7 +40,7 @@ if [ -z "${HAGG:-}" ]; then
   cargo build --release --quiet
   HAGG=target/release/hagg
 fi
-echo "segment options: ${SEGMENT_ARGS:-(defaults)}; scenes: $SCENES; seeds: $SEEDS; truth: $TRUTH"
+echo "segment options: ${SEGMENT_ARGS:-(defaults)}; scenes: $SCENES; seeds: $SEEDS; truth: $TRUTH; rotated: $ROTATE°"
 echo
 echo "| points | noise | falloff | ARI median | ARI worst | parts found median | parts found worst | seconds (median) |"
 echo "|---|---|---|---|---|---|---|---|"
@@ -51,8 +54,13 @@ for n in $SIZES; do
         [ "$shape" != "$scene" ] && layout=${scene#*:}
         for seed in $SEEDS; do
           in="$OUT/$shape-$layout-$n-$noise-$falloff-$seed.ply"
+          turn=()
+          if [ "$ROTATE" != 0 ]; then
+            in="${in%.ply}-rot$ROTATE.ply"
+            turn=(--rotate "$ROTATE")
+          fi
           [ -f "$in" ] || $HAGG generate "$shape" --layout "$layout" -n "$n" --noise "$noise" \
-            --falloff "$falloff" --seed "$seed" -o "$in"
+            --falloff "$falloff" --seed "$seed" "${turn[@]}" -o "$in"
           start=$(date +%s.%N)
           # shellcheck disable=SC2086
           $HAGG segment "$in" -o "$seg" -q $SEGMENT_ARGS

@@ -71,6 +71,17 @@ pub struct Sample {
     pub normals: Vec<[f64; 3]>,
 }
 
+/// Rotates `sample` (positions and normals) about the z axis through the origin by `degrees`:
+/// the same surface in another pose (`hagg generate --rotate`).
+pub fn rotate_z(sample: &mut Sample, degrees: f64) {
+    let (s, c) = degrees.to_radians().sin_cos();
+    for p in sample.xyz.iter_mut().chain(sample.normals.iter_mut()) {
+        let (x, y) = (p[0], p[1]);
+        p[0] = c * x - s * y;
+        p[1] = s * x + c * y;
+    }
+}
+
 fn bump(p: [f64; 3]) -> f64 {
     0.1 * (5.0 * p[0]).sin() * (5.0 * p[1]).sin() * (5.0 * p[2]).sin()
 }

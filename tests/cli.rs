@@ -363,3 +363,71 @@ fn score_counts_normals_inside_out_against_generated_true_normals() {
         &["bare.ply", "no normals"],
     );
 }
+
+#[test]
+fn generate_rotates_a_scene_about_z_keeping_its_truth() {
+    use hagg::cloud::{Column, Source, Values};
+    let dir = tempdir("gen-rotate");
+    let load = |rotate: &str, normals: bool| {
+        let out = dir.join(format!("scene-{rotate}.ply"));
+        let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![
+            &"generate",
+            &"layout",
+            &"-n",
+            &"5000",
+            &"--noise",
+            &"0.001",
+            &"--rotate",
+            &rotate,
+            &"-o",
+            &out,
+        ];
+        if normals {
+            args.push(&"--normals");
+        }
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 0, "{err}");
+        let cloud = hagg::io::read(&out).unwrap();
+        let Source::Ply(ply) = &cloud.source else {
+            panic!("not a PLY source")
+        };
+        let vertex = &ply.elements[ply.vertex.expect("a vertex element")];
+        let part = match &vertex.property("part").expect("a part property").values {
+            Values::Scalar(Column::I32(v)) => v.clone(),
+            other => panic!("part is {other:?}"),
+        };
+        let xyz: Vec<[f64; 3]> = cloud
+            .xyz
+            .iter()
+            .map(|p| std::array::from_fn(|a| cloud.origin[a] + p[a] as f64))
+            .collect();
+        (part, xyz, cloud.normals.unwrap_or_default())
+    };
+    let (part, xyz, n) = load("0", true);
+    let (part_r, xyz_r, n_r) = load("90", true);
+    // The same points in the same order, a quarter turn about z: (x, y, z) → (−y, x, z).
+    assert_eq!(part, part_r);
+    for i in 0..xyz.len() {
+        let (p, q) = (xyz[i], xyz_r[i]);
+        assert!(
+            (q[0] + p[1]).abs() < 1e-5 && (q[1] - p[0]).abs() < 1e-5 && (q[2] - p[2]).abs() < 1e-6,
+            "point {i}: {p:?} → {q:?}"
+        );
+        let (m, r) = (n[i], n_r[i]);
+        assert!(
+            (r[0] + m[1]).abs() < 1e-6 && (r[1] - m[0]).abs() < 1e-6,
+            "normal {i}"
+        );
+    }
+    fails_with(
+        &[
+            &"generate",
+            &"plane",
+            &"--rotate",
+            &"inf",
+            &"-o",
+            &dir.join("x.ply"),
+        ],
+        &["--rotate", "finite"],
+    );
+}

@@ -282,6 +282,16 @@ pub struct GenerateArgs {
     /// Also write the exact (noise-free, outward) normals.
     #[arg(long)]
     pub normals: bool,
+    /// Rotate the result about the z axis through the origin by this many degrees (points and
+    /// normals, before the point order is made): the same scene in another pose, for measuring
+    /// how much a result depends on it (`ROTATE=1 scripts/sweep.sh`).
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        allow_negative_numbers = true,
+        value_name = "DEGREES"
+    )]
+    pub rotate: f64,
 }
 
 /// How the fine-level crease/curvature similarity and the hierarchy are computed (the paper's

@@ -275,6 +275,12 @@ fn generate(a: &GenerateArgs) -> Result<()> {
             a.falloff
         );
     }
+    if !a.rotate.is_finite() {
+        anyhow::bail!(
+            "invalid parameter --rotate: {} must be a finite angle in degrees",
+            a.rotate
+        );
+    }
     let scene = match a.shape {
         args::ShapeArg::Snowman => Some(synthetic::snowman()),
         args::ShapeArg::SphereOnCube => Some(synthetic::sphere_on_cube()),
@@ -286,6 +292,9 @@ fn generate(a: &GenerateArgs) -> Result<()> {
     if let Some(parts) = scene {
         let noise = a.noise * synthetic::scene_diagonal(&parts);
         let mut scene = synthetic::scene_with(&parts, a.n, noise, a.falloff, a.seed);
+        if a.rotate != 0.0 {
+            synthetic::rotate_z(&mut scene.sample, a.rotate);
+        }
         if a.order == args::OrderArg::Morton {
             let perm = synthetic::morton_permutation(&scene.sample.xyz);
             scene = synthetic::permute(&scene, &perm);
@@ -307,7 +316,17 @@ fn generate(a: &GenerateArgs) -> Result<()> {
         args::OrderArg::Shuffled => Order::Shuffled,
         args::OrderArg::Morton => Order::Morton,
     };
-    let sample = synthetic::sample(shape, a.n, a.noise, order, a.seed);
+    let mut sample = synthetic::sample(shape, a.n, a.noise, order, a.seed);
+    if a.rotate != 0.0 {
+        synthetic::rotate_z(&mut sample, a.rotate);
+        if order == Order::Morton {
+            let perm = synthetic::morton_permutation(&sample.xyz);
+            sample = synthetic::Sample {
+                xyz: perm.iter().map(|&i| sample.xyz[i]).collect(),
+                normals: perm.iter().map(|&i| sample.normals[i]).collect(),
+            };
+        }
+    }
     let cloud = synthetic::to_cloud(&sample, a.normals);
     io::write_cloud(&a.output, &cloud, &[], &io::WriteOptions::default())?;
     Ok(())
