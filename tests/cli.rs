@@ -214,9 +214,21 @@ fn report_has_counts_graph_and_timings() {
     );
 }
 
+/// The `part` property `hagg generate` writes for a scene.
+fn part_of(cloud: &hagg::cloud::PointCloud) -> Vec<i32> {
+    use hagg::cloud::{Column, Source, Values};
+    let Source::Ply(ply) = &cloud.source else {
+        panic!("not a PLY source")
+    };
+    let vertex = &ply.elements[ply.vertex.expect("a vertex element")];
+    match &vertex.property("part").expect("a part property").values {
+        Values::Scalar(Column::I32(v)) => v.clone(),
+        other => panic!("part is {other:?}"),
+    }
+}
+
 #[test]
 fn generate_writes_scenes_with_ground_truth_and_falloff() {
-    use hagg::cloud::{Column, Source, Values};
     let dir = tempdir("gen-scene");
     let part_and_x = |args: &[&str]| -> (Vec<i32>, Vec<f32>) {
         let out = dir.join("scene.ply");
@@ -229,15 +241,7 @@ fn generate_writes_scenes_with_ground_truth_and_falloff() {
         let (code, _, err) = run(&all);
         assert_eq!(code, 0, "{err}");
         let cloud = hagg::io::read(&out).unwrap();
-        let Source::Ply(ply) = &cloud.source else {
-            panic!("not a PLY source")
-        };
-        let vertex = &ply.elements[ply.vertex.expect("a vertex element")];
-        let part = match &vertex.property("part").expect("a part property").values {
-            Values::Scalar(Column::I32(v)) => v.clone(),
-            other => panic!("part is {other:?}"),
-        };
-        (part, cloud.xyz.iter().map(|p| p[0]).collect())
+        (part_of(&cloud), cloud.xyz.iter().map(|p| p[0]).collect())
     };
     let (uniform, x_uniform) = part_and_x(&["eight-parts", "-n", "20000", "--noise", "0.001"]);
     let mut ids = uniform.clone();
@@ -366,11 +370,10 @@ fn score_counts_normals_inside_out_against_generated_true_normals() {
 
 #[test]
 fn generate_rotates_a_scene_about_z_keeping_its_truth() {
-    use hagg::cloud::{Column, Source, Values};
     let dir = tempdir("gen-rotate");
-    let load = |rotate: &str, normals: bool| {
+    let load = |rotate: &str| {
         let out = dir.join(format!("scene-{rotate}.ply"));
-        let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![
+        let (code, _, err) = run(&[
             &"generate",
             &"layout",
             &"-n",
@@ -379,32 +382,21 @@ fn generate_rotates_a_scene_about_z_keeping_its_truth() {
             &"0.001",
             &"--rotate",
             &rotate,
+            &"--normals",
             &"-o",
             &out,
-        ];
-        if normals {
-            args.push(&"--normals");
-        }
-        let (code, _, err) = run(&args);
+        ]);
         assert_eq!(code, 0, "{err}");
         let cloud = hagg::io::read(&out).unwrap();
-        let Source::Ply(ply) = &cloud.source else {
-            panic!("not a PLY source")
-        };
-        let vertex = &ply.elements[ply.vertex.expect("a vertex element")];
-        let part = match &vertex.property("part").expect("a part property").values {
-            Values::Scalar(Column::I32(v)) => v.clone(),
-            other => panic!("part is {other:?}"),
-        };
         let xyz: Vec<[f64; 3]> = cloud
             .xyz
             .iter()
             .map(|p| std::array::from_fn(|a| cloud.origin[a] + p[a] as f64))
             .collect();
-        (part, xyz, cloud.normals.unwrap_or_default())
+        (part_of(&cloud), xyz, cloud.normals.expect("normals"))
     };
-    let (part, xyz, n) = load("0", true);
-    let (part_r, xyz_r, n_r) = load("90", true);
+    let (part, xyz, n) = load("0");
+    let (part_r, xyz_r, n_r) = load("90");
     // The same points in the same order, a quarter turn about z: (x, y, z) → (−y, x, z).
     assert_eq!(part, part_r);
     for i in 0..xyz.len() {

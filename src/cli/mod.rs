@@ -469,18 +469,18 @@ fn score(a: &ScoreArgs) -> Result<()> {
     let truth = int_property(&truth_cloud, &a.truth, &a.truth_property)?;
     let s = crate::score::score(&predicted, &truth, a.ignore);
     let normals = if a.normals {
-        let of = |c: &PointCloud, path: &std::path::Path| {
-            c.normals.clone().ok_or_else(|| {
+        fn of<'a>(c: &'a PointCloud, path: &std::path::Path) -> Result<&'a [[f32; 3]]> {
+            c.normals.as_deref().ok_or_else(|| {
                 anyhow::anyhow!(
                     "{}: no normals (nx ny nz) to compare (--normals)",
                     path.display()
                 )
             })
-        };
+        }
         let (estimated, true_normals) = (of(&cloud, &a.input)?, of(&truth_cloud, &a.truth)?);
         Some(crate::score::normal_score(
-            &estimated,
-            &true_normals,
+            estimated,
+            true_normals,
             &truth,
             a.ignore,
         ))
