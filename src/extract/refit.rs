@@ -18,6 +18,9 @@
 //!  one cell of a boundary as the hierarchy left it; later sweeps: those of them around a move):
 //!    a point of label L moves to label M when it lies within `within`·σ of S_M and more
 //!    than `beyond`·σ outside S_L|M (the nearest such M; all moves of a sweep at once)
+//!  where a label's normals spread over the block (a thin cylinder, all the way round): its
+//!    facet facing the point's way instead, fitted to its points whose normals lie within 60°
+//!    of the nearest of 26 directions to the point's normal
 //! ```
 //!
 //! Why each part of the rule (layout scenes, 25k–1M points):
@@ -27,6 +30,12 @@
 //! - Outside L's surface, not merely off it: a label holding two faces across a convex crease
 //!   (a slab piece with its side) gave its top to the piece beside it (25k, 0.05%: 0.741 →
 //!   0.688); a foot lies outside the ground it rests on.
+//! - Facets where a label's normals spread: a height field cannot hold a part that curves all
+//!   the way round within a block, such as the 8-part table's legs (radius 0.07, a block 0.13–0.26
+//!   across at 100k points), and the legs' tops stayed with the table (IoU 0.82–0.86 at 100k
+//!   points and 0.1% noise; 0.89–0.94 with facets). For every label (the table's flat underside
+//!   too) facets cost 0.942 / 0.885 / 135 on the grid against 0.949 / 0.893 / 149: under 0.3%
+//!   noise and at 400k–1M points every cell fell ([`FACET_SPREAD`] has the rest).
 //! - Near the boundaries the hierarchy drew only: without that cap labels crept over their
 //!   neighbours sweep after sweep at 1M points and 0.3% noise (layout 1, within 1.5: ARI 0.931
 //!   with 8 sweeps, 0.875 with 32; with the cap 0.932 and 0.927). Fitting M's surface without
@@ -71,6 +80,19 @@ const CELL_OF_RADIUS: f64 = 0.6;
 const MIN_POINTS: usize = 15;
 /// L's surface is fitted to its points farther than this many σ from M's.
 const AWAY: f64 = 2.0;
+/// A label's normals in a block spread when their mean resultant length (|Σ n| / count) is
+/// below this; its surface is then fitted per facet ([`Facets`]). Measured 2026-12-21 (mean ARI
+/// / mean worst / parts found, and the parts with best IoU ≥ 0.9 over each set's scenes): grid
+/// 0.949 / 0.893 / 149 → 0.950 / 0.893 / 150 (408 → 412 of 528), seed 2 0.952 / 0.878 / 148 →
+/// 0.953 / 0.879 / 149 (415 → 416), the grid turned 1° 0.941 / 0.853 / 144 → 0.942 / 0.853 /
+/// 143 (399 → 402), held-out layouts 0.979 / 0.888 / 21 as before; no part anywhere fell below
+/// 0.9 or by more than 0.1. With an experiment build (L's surface fitted without its points
+/// near M's whole surface, not its facet): 0.3 the same grid, 0.5 0.949 / 0.893 / 148, every
+/// label (above 1) 0.942 / 0.885 / 135, and with L's facet never falling back to all of L
+/// 0.937 / 0.880 / 132.
+pub const FACET_SPREAD: f64 = 0.3;
+/// A facet holds the label's points whose normals lie within this cosine (60°) of its direction.
+const FACET_COS: f64 = 0.5;
 /// Trimming passes of a fit, and the residual cut-off in robust standard deviations.
 const TRIMS: usize = 3;
 const TRIM_AT: f64 = 2.5;
@@ -473,6 +495,11 @@ fn decide_cell(
             fit(xyz, normals, &away, radius, sigma, keep)
         })
     };
+    // Facets (module docs) of the labels whose normals spread: per (label, direction), and L's
+    // without its points near M's facet per (L, M, direction).
+    let facets = Facets::new(&groups, normals);
+    let mut facet: Vec<Option<Option<Quadric>>> = vec![None; g * DIRECTIONS];
+    let mut facet_apart: Vec<Option<Option<Quadric>>> = vec![None; g * g * DIRECTIONS];
     let mut moves = Vec::new();
     for &i in own {
         let li = label[i as usize];
@@ -480,20 +507,57 @@ fn decide_cell(
             continue;
         };
         let p = xyz[i as usize];
+        let d = facets.direction(normals[i as usize]);
         let mut best: Option<(f64, u64)> = None;
         for (gm, group) in groups.iter().enumerate() {
             if gm == gl {
                 continue;
             }
-            let Some(sm) = surface[gm] else {
+            // M's facet facing the point's way where M's normals spread, else M's surface.
+            let facet_m = match d {
+                Some(d) if facets.spread[gm] => {
+                    *facet[gm * DIRECTIONS + d].get_or_insert_with(|| {
+                        let pts = facets.facing(&groups[gm].1, normals, d);
+                        fit(xyz, normals, &pts, radius, sigma, &mut keep)
+                    })
+                }
+                _ => None,
+            };
+            let Some(sm) = facet_m.or(surface[gm]) else {
                 continue;
             };
             let dm = sm.distance(p) / sigma;
             if dm > params.within || best.is_some_and(|b| b.0 <= dm) {
                 continue;
             }
-            // L's surface without its points near M's.
-            let Some(sl) = apart_of(gl, gm, &mut keep) else {
+            // L's surface (its facet where its normals spread) without its points near M's.
+            let sl = match d {
+                Some(d) if facets.spread[gl] || facet_m.is_some() => {
+                    *facet_apart[(gl * g + gm) * DIRECTIONS + d].get_or_insert_with(|| {
+                        let near_m = |j: &u32| sm.distance(xyz[*j as usize]) <= AWAY * sigma;
+                        let mut away = if facets.spread[gl] {
+                            facets.facing(&groups[gl].1, normals, d)
+                        } else {
+                            groups[gl].1.clone()
+                        };
+                        away.retain(|j| !near_m(j));
+                        fit(xyz, normals, &away, radius, sigma, &mut keep).or_else(|| {
+                            // Too few of L's points face this way: all of them.
+                            let away: Vec<u32> = groups[gl]
+                                .1
+                                .iter()
+                                .copied()
+                                .filter(|j| !near_m(j))
+                                .collect();
+                            facets.spread[gl]
+                                .then(|| fit(xyz, normals, &away, radius, sigma, &mut keep))
+                                .flatten()
+                        })
+                    })
+                }
+                _ => apart_of(gl, gm, &mut keep),
+            };
+            let Some(sl) = sl else {
                 continue;
             };
             if sl.signed(p) / sigma > params.beyond {
@@ -505,6 +569,73 @@ fn decide_cell(
         }
     }
     moves
+}
+
+/// The directions a facet faces: a cube's 6 face, 12 edge and 8 corner directions.
+const DIRECTIONS: usize = 26;
+
+/// Which labels of a block have spread normals ([`FACET_SPREAD`]), and the facet directions.
+struct Facets {
+    /// Per label (the block's groups): whether its normals spread.
+    spread: Vec<bool>,
+    /// The [`DIRECTIONS`] unit vectors.
+    dirs: [[f64; 3]; DIRECTIONS],
+}
+
+impl Facets {
+    fn new(groups: &[(u64, Vec<u32>)], normals: &[Vec3]) -> Facets {
+        let spread = groups
+            .iter()
+            .map(|g| {
+                let (mut sum, mut count) = ([0.0f64; 3], 0usize);
+                for n in g.1.iter().map(|&j| normals[j as usize]) {
+                    if n[0].is_finite() {
+                        count += 1;
+                        (0..3).for_each(|k| sum[k] += f64::from(n[k]));
+                    }
+                }
+                let length = sum.iter().map(|v| v * v).sum::<f64>().sqrt();
+                count > 0 && length < FACET_SPREAD * count as f64
+            })
+            .collect();
+        let mut dirs = [[0.0; 3]; DIRECTIONS];
+        let mut at = 0;
+        for a in -1i32..=1 {
+            for b in -1i32..=1 {
+                for c in -1i32..=1 {
+                    if (a, b, c) != (0, 0, 0) {
+                        let len = f64::from(a * a + b * b + c * c).sqrt();
+                        dirs[at] = [a, b, c].map(|v| f64::from(v) / len);
+                        at += 1;
+                    }
+                }
+            }
+        }
+        Facets { spread, dirs }
+    }
+
+    fn dot(&self, d: usize, n: Vec3) -> f64 {
+        (0..3).map(|k| self.dirs[d][k] * f64::from(n[k])).sum()
+    }
+
+    /// The direction nearest the normal `n` (ties: the first), `None` without a normal.
+    fn direction(&self, n: Vec3) -> Option<usize> {
+        if !n[0].is_finite() {
+            return None;
+        }
+        (0..DIRECTIONS).max_by(|&x, &y| self.dot(x, n).total_cmp(&self.dot(y, n)).then(y.cmp(&x)))
+    }
+
+    /// The points of `pts` whose normals lie within [`FACET_COS`] of direction `d`.
+    fn facing(&self, pts: &[u32], normals: &[Vec3], d: usize) -> Vec<u32> {
+        pts.iter()
+            .copied()
+            .filter(|&j| {
+                let n = normals[j as usize];
+                n[0].is_finite() && self.dot(d, n) >= FACET_COS
+            })
+            .collect()
+    }
 }
 
 #[cfg(test)]
@@ -561,6 +692,81 @@ mod tests {
         assert!((off - 0.01).abs() < 2e-3, "off the cap: {off}");
         // Inside is below: the signed distance follows the normals.
         assert!(q.signed([2.0, 2.0, 0.99]) < -0.008);
+    }
+
+    #[test]
+    fn a_thin_leg_takes_its_top_back_from_the_plane_it_hangs_from() {
+        // A plane z = 0 facing down (label 0) with a leg of radius 0.07 hanging from it (label
+        // 1, 0.6 long), spacing 0.015, noise σ 0.001; the leg's top 0.12 carries the plane's
+        // label. A block (about 0.19 across) holds the leg all the way round, which no height
+        // field fits: only its facet facing a point's way does.
+        let h = 0.015;
+        let sigma = 0.001;
+        let r = 0.07;
+        let mut xyz = Vec::new();
+        let mut normals = Vec::new();
+        let mut truth = Vec::new();
+        for a in -35..=35 {
+            for b in -35..=35 {
+                let (x, y) = (a as f64 * h, b as f64 * h);
+                if x.hypot(y) > r {
+                    let i = xyz.len();
+                    xyz.push([x as f32, y as f32, (sigma * jitter(i, 1) * 1.7) as f32]);
+                    normals.push([0.0, 0.0, -1.0]);
+                    truth.push(0u64);
+                }
+            }
+        }
+        let around = (std::f64::consts::TAU * r / h).round() as usize;
+        for k in 1..=(0.6 / h) as usize {
+            for t in 0..around {
+                let i = xyz.len();
+                let phi = (t as f64 + 0.5 * (k % 2) as f64) / around as f64 * std::f64::consts::TAU;
+                let rr = r + sigma * jitter(i, 1) * 1.7;
+                let z = -(k as f64) * h;
+                xyz.push([(rr * phi.cos()) as f32, (rr * phi.sin()) as f32, z as f32]);
+                normals.push([phi.cos() as f32, phi.sin() as f32, 0.0]);
+                truth.push(1);
+            }
+        }
+        let mut label: Vec<u64> = xyz
+            .iter()
+            .zip(&truth)
+            .map(|(p, &t)| u64::from(t == 1 && f64::from(p[2]) < -0.12))
+            .collect();
+        let (o, c) = graph(&xyz, 2.5 * h as f32);
+        let scale = Scale {
+            noise: sigma,
+            area_per_point: h * h,
+        };
+        let wrong = |label: &[u64]| label.iter().zip(&truth).filter(|(l, t)| l != t).count();
+        let before = wrong(&label);
+        refit_boundaries(
+            &mut label,
+            (&o, &c),
+            &xyz,
+            &normals,
+            scale,
+            Refit::default(),
+        );
+        // The leg's points more than a few σ below the plane are back on the leg.
+        let stuck = xyz
+            .iter()
+            .zip(&truth)
+            .zip(&label)
+            .filter(|((p, &t), &l)| t == 1 && l == 0 && f64::from(p[2]) < -6.0 * sigma)
+            .count();
+        assert!(before > 200, "before {before}");
+        assert!(
+            stuck * 10 < before,
+            "leg points left with the plane: {stuck} of {before}"
+        );
+        let taken = truth
+            .iter()
+            .zip(&label)
+            .filter(|(&t, &l)| t == 0 && l == 1)
+            .count();
+        assert!(taken <= 5, "plane points moved to the leg: {taken}");
     }
 
     #[test]
