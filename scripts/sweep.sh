@@ -15,6 +15,9 @@
 #                                                    # planes as the truth (city blocks)
 #   ROTATE=1 scripts/sweep.sh                        # the same scenes turned 1° about z: how
 #                                                    # much the figures move when nothing should
+#   PARTS=a.log scripts/sweep.sh                     # also append each scene's per-part best IoU
+#                                                    # to a.log; scripts/parts-diff.sh a.log b.log
+#                                                    # compares two options part by part
 #
 # Noise is the standard deviation along the normal as a fraction of the scene's bounding-box
 # diagonal; falloff is the ratio of densest to sparsest density (LiDAR-like, 1 = uniform).
@@ -27,6 +30,7 @@ SCENES=${SCENES:-"eight-parts layout:1 layout:2"}
 SEEDS=${SEEDS:-"1"}
 SEGMENT_ARGS=${SEGMENT_ARGS:-}
 TRUTH=${TRUTH:-part}
+PARTS=${PARTS:-}
 ROTATE=${ROTATE:-0}
 OUT=${OUT:-bench-out/sweep}
 mkdir -p "$OUT"
@@ -66,6 +70,14 @@ for n in $SIZES; do
           $HAGG segment "$in" -o "$seg" -q $SEGMENT_ARGS
           end=$(date +%s.%N)
           $HAGG score "$seg" --truth "$in" --truth-property "$TRUTH" --json -q > "$score"
+          if [ -n "$PARTS" ]; then
+            # One line a scene: its file, ARI and part:points:best-IoU for every truth part.
+            python3 - "$score" "$in" >> "$PARTS" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+print(sys.argv[2], f'{s["ari"]:.3f}', ' '.join(f'{p[0]}:{p[1]}:{p[2]:.2f}' for p in s['parts']))
+PY
+          fi
           rows+=("$(python3 - "$score" "$start" "$end" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
