@@ -84,8 +84,9 @@ const AWAY: f64 = 2.0;
 /// below this; its surface is then fitted per facet ([`Facets`]). Measured 2026-12-21 (mean ARI
 /// / mean worst / parts found, and the parts with best IoU ≥ 0.9 over each set's scenes): grid
 /// 0.949 / 0.893 / 149 → 0.950 / 0.893 / 150 (408 → 412 of 528), seed 2 0.952 / 0.878 / 148 →
-/// 0.953 / 0.879 / 149 (415 → 416), the grid turned 1° 0.941 / 0.853 / 144 → 0.942 / 0.853 /
-/// 143 (399 → 402), held-out layouts 0.979 / 0.888 / 21 as before; no part anywhere fell below
+/// 0.953 / 0.879 / 149 (415 → 416), seed 3 0.947 / 0.886 / 144 → 0.948 / 0.887 / 145 (402 →
+/// 404), the grid turned 1° 0.941 / 0.853 / 144 → 0.942 / 0.853 / 143 (399 → 402), held-out
+/// layouts 0.979 / 0.888 / 21 as before; no part anywhere fell below
 /// 0.9 or by more than 0.1. With an experiment build (L's surface fitted without its points
 /// near M's whole surface, not its facet): 0.3 the same grid, 0.5 0.949 / 0.893 / 148, every
 /// label (above 1) 0.942 / 0.885 / 135, and with L's facet never falling back to all of L
@@ -495,11 +496,11 @@ fn decide_cell(
             fit(xyz, normals, &away, radius, sigma, keep)
         })
     };
-    // Facets (module docs) of the labels whose normals spread: per (label, direction), and L's
-    // without its points near M's facet per (L, M, direction).
+    // Facets (module docs) of the labels whose normals spread, keyed (M, M, direction), and L's
+    // surface without its points near M's facet, keyed (L, M, direction).
     let facets = Facets::new(&groups, normals);
-    let mut facet: Vec<Option<Option<Quadric>>> = vec![None; g * DIRECTIONS];
-    let mut facet_apart: Vec<Option<Option<Quadric>>> = vec![None; g * g * DIRECTIONS];
+    let mut facet = Fits::default();
+    let mut facet_apart = Fits::default();
     let mut moves = Vec::new();
     for &i in own {
         let li = label[i as usize];
@@ -515,12 +516,10 @@ fn decide_cell(
             }
             // M's facet facing the point's way where M's normals spread, else M's surface.
             let facet_m = match d {
-                Some(d) if facets.spread[gm] => {
-                    *facet[gm * DIRECTIONS + d].get_or_insert_with(|| {
-                        let pts = facets.facing(&groups[gm].1, normals, d);
-                        fit(xyz, normals, &pts, radius, sigma, &mut keep)
-                    })
-                }
+                Some(d) if facets.spread[gm] => facet.get_or_fit((gm, gm, d), || {
+                    let pts = facets.facing(&groups[gm].1, normals, d);
+                    fit(xyz, normals, &pts, radius, sigma, &mut keep)
+                }),
                 _ => None,
             };
             let Some(sm) = facet_m.or(surface[gm]) else {
@@ -533,7 +532,7 @@ fn decide_cell(
             // L's surface (its facet where its normals spread) without its points near M's.
             let sl = match d {
                 Some(d) if facets.spread[gl] || facet_m.is_some() => {
-                    *facet_apart[(gl * g + gm) * DIRECTIONS + d].get_or_insert_with(|| {
+                    facet_apart.get_or_fit((gl, gm, d), || {
                         let near_m = |j: &u32| sm.distance(xyz[*j as usize]) <= AWAY * sigma;
                         let mut away = if facets.spread[gl] {
                             facets.facing(&groups[gl].1, normals, d)
@@ -569,6 +568,28 @@ fn decide_cell(
         }
     }
     moves
+}
+
+/// Surfaces of one block fitted as first needed, by (label, label, direction): a few per cell,
+/// where a table over every key was allocated and cleared for every cell.
+#[derive(Default)]
+struct Fits {
+    done: Vec<((usize, usize, usize), Option<Quadric>)>,
+}
+
+impl Fits {
+    fn get_or_fit(
+        &mut self,
+        key: (usize, usize, usize),
+        fit: impl FnOnce() -> Option<Quadric>,
+    ) -> Option<Quadric> {
+        if let Some(&(_, q)) = self.done.iter().find(|e| e.0 == key) {
+            return q;
+        }
+        let q = fit();
+        self.done.push((key, q));
+        q
+    }
 }
 
 /// The directions a facet faces: a cube's 6 face, 12 edge and 8 corner directions.
