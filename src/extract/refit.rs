@@ -32,8 +32,9 @@
 //!   0.688); a foot lies outside the ground it rests on.
 //! - Facets where a label's normals spread: a height field cannot hold a part that curves all
 //!   the way round within a block, such as the 8-part table's legs (radius 0.07, a block 0.13–0.26
-//!   across at 100k points), and the legs' tops stayed with the table (IoU 0.82–0.86 at 100k
-//!   points and 0.1% noise; 0.89–0.94 with facets). For every label (the table's flat underside
+//!   across at 100k points), and the legs' tops stayed with the table (at 100k points and 0.1%
+//!   noise with `--s1 0.005`, where all four legs are found: IoU 0.82–0.90, with facets
+//!   0.89–0.94). For every label (the table's flat underside
 //!   too) facets cost 0.942 / 0.885 / 135 on the grid against 0.949 / 0.893 / 149: under 0.3%
 //!   noise and at 400k–1M points every cell fell ([`FACET_SPREAD`] has the rest).
 //! - Near the boundaries the hierarchy drew only: without that cap labels crept over their
