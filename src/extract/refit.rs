@@ -94,6 +94,9 @@ const AWAY: f64 = 2.0;
 /// 0.937 / 0.880 / 132.
 pub const FACET_SPREAD: f64 = 0.3;
 /// A facet holds the label's points whose normals lie within this cosine (60°) of its direction.
+/// Measured 2026-12-21 on the grid (parts with best IoU ≥ 0.9 against 0.5's 412 of 528): 0.35
+/// (70°) 412, no part moved by more than 0.1; 0.7 (45°) 411, two gained and three lost (the
+/// means 0.950 / 0.893 / 149 for both).
 const FACET_COS: f64 = 0.5;
 /// Trimming passes of a fit, and the residual cut-off in robust standard deviations.
 const TRIMS: usize = 3;
