@@ -88,7 +88,8 @@ const AWAY: f64 = 2.0;
 /// 0.953 / 0.879 / 149 (415 → 416), seed 3 0.947 / 0.886 / 144 → 0.948 / 0.887 / 145 (402 →
 /// 404), the grid turned 1° 0.941 / 0.853 / 144 → 0.942 / 0.853 / 143 (399 → 402), held-out
 /// layouts 0.979 / 0.888 / 21 as before; no part anywhere fell below
-/// 0.9 or by more than 0.1. With an experiment build (L's surface fitted without its points
+/// 0.9 or by more than 0.1. Grid with 0.2: 0.950 / 0.893 / 150, 410 parts (two legs lost); 0.4:
+/// 0.950 / 0.893 / 149, 412 (one part gained, one lost). With an experiment build (L's surface fitted without its points
 /// near M's whole surface, not its facet): 0.3 the same grid, 0.5 0.949 / 0.893 / 148, every
 /// label (above 1) 0.942 / 0.885 / 135, and with L's facet never falling back to all of L
 /// 0.937 / 0.880 / 132.
