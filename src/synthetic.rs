@@ -71,6 +71,16 @@ pub struct Sample {
     pub normals: Vec<[f64; 3]>,
 }
 
+impl Sample {
+    /// The points in the order `perm` gives (`perm[k]` is the k-th point's index here).
+    pub fn permuted(&self, perm: &[usize]) -> Sample {
+        Sample {
+            xyz: perm.iter().map(|&i| self.xyz[i]).collect(),
+            normals: perm.iter().map(|&i| self.normals[i]).collect(),
+        }
+    }
+}
+
 /// Rotates `sample` (positions and normals) about the z axis through the origin by `degrees`:
 /// the same surface in another pose (`hagg generate --rotate`).
 pub fn rotate_z(sample: &mut Sample, degrees: f64) {
@@ -126,10 +136,7 @@ pub fn sample(shape: Shape, n: usize, noise: f64, order: Order, seed: u64) -> Sa
         }
         Order::Morton => morton_permutation(&xyz),
     };
-    Sample {
-        xyz: perm.iter().map(|&i| xyz[i]).collect(),
-        normals: perm.iter().map(|&i| normals[i]).collect(),
-    }
+    Sample { xyz, normals }.permuted(&perm)
 }
 
 /// The permutation that sorts `xyz` along the Morton curve (ties by index).
@@ -159,10 +166,7 @@ pub fn morton_permutation(xyz: &[[f64; 3]]) -> Vec<usize> {
 /// `scene` with its points (and labels) in the order `perm`.
 pub fn permute(scene: &Scene, perm: &[usize]) -> Scene {
     Scene {
-        sample: Sample {
-            xyz: perm.iter().map(|&i| scene.sample.xyz[i]).collect(),
-            normals: perm.iter().map(|&i| scene.sample.normals[i]).collect(),
-        },
+        sample: scene.sample.permuted(perm),
         labels: perm.iter().map(|&i| scene.labels[i]).collect(),
         faces: perm.iter().map(|&i| scene.faces[i]).collect(),
     }

@@ -320,11 +320,7 @@ fn generate(a: &GenerateArgs) -> Result<()> {
     if a.rotate != 0.0 {
         synthetic::rotate_z(&mut sample, a.rotate);
         if order == Order::Morton {
-            let perm = synthetic::morton_permutation(&sample.xyz);
-            sample = synthetic::Sample {
-                xyz: perm.iter().map(|&i| sample.xyz[i]).collect(),
-                normals: perm.iter().map(|&i| sample.normals[i]).collect(),
-            };
+            sample = sample.permuted(&synthetic::morton_permutation(&sample.xyz));
         }
     }
     let cloud = synthetic::to_cloud(&sample, a.normals);

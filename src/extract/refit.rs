@@ -513,7 +513,12 @@ fn decide_cell(
             continue;
         };
         let p = xyz[i as usize];
-        let d = facets.direction(normals[i as usize]);
+        // Only a label whose normals spread reads the direction.
+        let d = if facets.any {
+            facets.direction(normals[i as usize])
+        } else {
+            None
+        };
         let mut best: Option<(f64, u64)> = None;
         for (gm, group) in groups.iter().enumerate() {
             if gm == gl {
@@ -538,24 +543,20 @@ fn decide_cell(
             let sl = match d {
                 Some(d) if facets.spread[gl] || facet_m.is_some() => {
                     facet_apart.get_or_fit((gl, gm, d), || {
-                        let near_m = |j: &u32| sm.distance(xyz[*j as usize]) <= AWAY * sigma;
-                        let mut away = if facets.spread[gl] {
-                            facets.facing(&groups[gl].1, normals, d)
-                        } else {
-                            groups[gl].1.clone()
+                        let away = |pts: &[u32]| -> Vec<u32> {
+                            let far = |&j: &u32| sm.distance(xyz[j as usize]) > AWAY * sigma;
+                            pts.iter().copied().filter(far).collect()
                         };
-                        away.retain(|j| !near_m(j));
-                        fit(xyz, normals, &away, radius, sigma, &mut keep).or_else(|| {
-                            // Too few of L's points face this way: all of them.
-                            let away: Vec<u32> = groups[gl]
-                                .1
-                                .iter()
-                                .copied()
-                                .filter(|j| !near_m(j))
-                                .collect();
-                            facets.spread[gl]
-                                .then(|| fit(xyz, normals, &away, radius, sigma, &mut keep))
-                                .flatten()
+                        let facing = facets.spread[gl]
+                            .then(|| {
+                                let pts = away(&facets.facing(&groups[gl].1, normals, d));
+                                fit(xyz, normals, &pts, radius, sigma, &mut keep)
+                            })
+                            .flatten();
+                        // Too few of L's points face this way, or its normals do not spread:
+                        // all of them.
+                        facing.or_else(|| {
+                            fit(xyz, normals, &away(&groups[gl].1), radius, sigma, &mut keep)
                         })
                     })
                 }
@@ -604,13 +605,15 @@ const DIRECTIONS: usize = 26;
 struct Facets {
     /// Per label (the block's groups): whether its normals spread.
     spread: Vec<bool>,
+    /// Whether any does.
+    any: bool,
     /// The [`DIRECTIONS`] unit vectors.
     dirs: [[f64; 3]; DIRECTIONS],
 }
 
 impl Facets {
     fn new(groups: &[(u64, Vec<u32>)], normals: &[Vec3]) -> Facets {
-        let spread = groups
+        let spread: Vec<bool> = groups
             .iter()
             .map(|g| {
                 let (mut sum, mut count) = ([0.0f64; 3], 0usize);
@@ -637,7 +640,11 @@ impl Facets {
                 }
             }
         }
-        Facets { spread, dirs }
+        Facets {
+            any: spread.contains(&true),
+            spread,
+            dirs,
+        }
     }
 
     fn dot(&self, d: usize, n: Vec3) -> f64 {
@@ -691,6 +698,55 @@ mod tests {
             offsets.push(cols.len());
         }
         (offsets, cols)
+    }
+
+    /// What [`refit_scene`] did to a two-part scene (truth 0 and 1).
+    struct Outcome {
+        /// Points whose label differs from the truth, before and after.
+        before: usize,
+        after: usize,
+        /// Points moved.
+        moved: usize,
+        /// Part 1's points `off` says lie well off part 0's surface, still labelled 0.
+        stuck: usize,
+        /// Part 0's points labelled 1 after the refit.
+        taken: usize,
+    }
+
+    /// Runs the refit with the defaults on points of spacing `h` and noise `sigma` (the graph
+    /// within 2.5 h), starting from `label`.
+    fn refit_scene(
+        (xyz, normals, truth): (&[Vec3], &[Vec3], &[u64]),
+        mut label: Vec<u64>,
+        (h, sigma): (f64, f64),
+        off: impl Fn(Vec3) -> bool,
+    ) -> Outcome {
+        let (o, c) = graph(xyz, 2.5 * h as f32);
+        let scale = Scale {
+            noise: sigma,
+            area_per_point: h * h,
+        };
+        let wrong = |label: &[u64]| label.iter().zip(truth).filter(|(l, t)| l != t).count();
+        let before = wrong(&label);
+        let moved = refit_boundaries(&mut label, (&o, &c), xyz, normals, scale, Refit::default());
+        let stuck = xyz
+            .iter()
+            .zip(truth)
+            .zip(&label)
+            .filter(|((&p, &t), &l)| t == 1 && l == 0 && off(p))
+            .count();
+        let taken = truth
+            .iter()
+            .zip(&label)
+            .filter(|(&t, &l)| t == 0 && l == 1)
+            .count();
+        Outcome {
+            before,
+            after: wrong(&label),
+            moved,
+            stuck,
+            taken,
+        }
     }
 
     #[test]
@@ -755,43 +811,25 @@ mod tests {
                 truth.push(1);
             }
         }
-        let mut label: Vec<u64> = xyz
+        let label: Vec<u64> = xyz
             .iter()
             .zip(&truth)
             .map(|(p, &t)| u64::from(t == 1 && f64::from(p[2]) < -0.12))
             .collect();
-        let (o, c) = graph(&xyz, 2.5 * h as f32);
-        let scale = Scale {
-            noise: sigma,
-            area_per_point: h * h,
-        };
-        let wrong = |label: &[u64]| label.iter().zip(&truth).filter(|(l, t)| l != t).count();
-        let before = wrong(&label);
-        refit_boundaries(
-            &mut label,
-            (&o, &c),
-            &xyz,
-            &normals,
-            scale,
-            Refit::default(),
-        );
         // The leg's points more than a few σ below the plane are back on the leg.
-        let stuck = xyz
-            .iter()
-            .zip(&truth)
-            .zip(&label)
-            .filter(|((p, &t), &l)| t == 1 && l == 0 && f64::from(p[2]) < -6.0 * sigma)
-            .count();
+        let Outcome {
+            before,
+            stuck,
+            taken,
+            ..
+        } = refit_scene((&xyz, &normals, &truth), label, (h, sigma), |p| {
+            f64::from(p[2]) < -6.0 * sigma
+        });
         assert!(before > 200, "before {before}");
         assert!(
             stuck * 10 < before,
             "leg points left with the plane: {stuck} of {before}"
         );
-        let taken = truth
-            .iter()
-            .zip(&label)
-            .filter(|(&t, &l)| t == 0 && l == 1)
-            .count();
         assert!(taken <= 5, "plane points moved to the leg: {taken}");
     }
 
@@ -825,52 +863,28 @@ mod tests {
                 }
             }
         }
-        let mut label: Vec<u64> = xyz
+        let label: Vec<u64> = xyz
             .iter()
             .zip(&truth)
-            .map(|(p, &t)| {
-                if t == 1 && f64::from(p[2]) > 0.1 {
-                    1
-                } else {
-                    0
-                }
-            })
+            .map(|(p, &t)| u64::from(t == 1 && f64::from(p[2]) > 0.1))
             .collect();
-        let (o, c) = graph(&xyz, 2.5 * h as f32);
-        let scale = Scale {
-            noise: sigma,
-            area_per_point: h * h,
-        };
-        let wrong = |label: &[u64]| label.iter().zip(&truth).filter(|(l, t)| l != t).count();
-        let before = wrong(&label);
-        let moved = refit_boundaries(
-            &mut label,
-            (&o, &c),
-            &xyz,
-            &normals,
-            scale,
-            Refit::default(),
-        );
-        let after = wrong(&label);
         // The slope's points more than a few σ above the plane are back on it, but for a few at
         // the strip's sides, where the blocks are half empty.
-        let stuck = xyz
-            .iter()
-            .zip(&truth)
-            .zip(&label)
-            .filter(|((p, &t), &l)| t == 1 && l == 0 && f64::from(p[2]) > 6.0 * sigma)
-            .count();
+        let Outcome {
+            before,
+            after,
+            moved,
+            stuck,
+            taken,
+        } = refit_scene((&xyz, &normals, &truth), label, (h, sigma), |p| {
+            f64::from(p[2]) > 6.0 * sigma
+        });
         assert!(before > 300 && moved > 0, "before {before}, moved {moved}");
         assert!(
             stuck * 40 < before,
             "slope points left with the plane: {stuck}"
         );
         // The plane gave nothing away.
-        let taken = truth
-            .iter()
-            .zip(&label)
-            .filter(|(&t, &l)| t == 0 && l == 1)
-            .count();
         assert!(taken <= 5, "plane points moved to the slope: {taken}");
         assert!(after * 4 < before, "wrong {before} → {after}");
     }
