@@ -821,7 +821,7 @@ pub fn segment(
             (mask, area / total)
         })
         .collect();
-    let in_window = |f: f64| f >= config.detect.min_area && f <= config.detect.max_area;
+    let in_window = |f: f64| detect_params.mask_in_window(f);
     // The masks of the parts found below the gate, for the containment test below.
     let plain: Vec<Vec<u32>> = refined
         .iter()
@@ -861,6 +861,25 @@ pub fn segment(
             mask_fraction: mask,
             indicator,
         });
+    }
+    // Faces of a more salient feature go back to it (`detect::faces_of_others`).
+    if let Some(ratio) = detect_params.faces {
+        let gammas: Vec<f64> = found.iter().map(|f| f.saliency.gamma).collect();
+        let faces = detect::faces_of_others(
+            ratio,
+            &gammas,
+            &found_masks,
+            &pyramid.levels[0],
+            oriented,
+            detect_params.concave_share,
+        );
+        let mut face = faces.iter();
+        found.retain(|_| !face.next().is_some_and(|&f| f));
+        let mut face = faces.iter();
+        found_masks.retain(|_| !face.next().is_some_and(|&f| f));
+        for (id, f) in found.iter_mut().enumerate() {
+            f.id = id;
+        }
     }
     drop(interp_t);
     laps.lap("detect+refine");

@@ -509,6 +509,15 @@ pub fn sphere_on_cube() -> Vec<Primitive> {
 
 /// An 8-part scene of the kind ALGORITHM.md §13 measured: a box, a sphere resting on it, an
 /// upright torus standing on it, and a table (top and four thin legs) beside it.
+///
+/// The legs reach 0.02 into the tabletop, as [`random_layout`] sinks its parts into the slab, so
+/// that no face of one part lies on a face of another. Until 2026-12-21 they ended at its
+/// underside: each leg's top cap (normal up) and the disc of the underside it touched (normal
+/// down) were both sampled, in the same plane (at 100k points 207 cap points and 171 underside
+/// points), a surface no scanner sees. On one leg looked at (100k points, noise 0.1%, falloff 10)
+/// the estimated normals there pointed up and bent its boundary convexly (+0.28), and the bend
+/// test dropped it; over the issue-4 grid legs were found about as often either way (32 and 30
+/// of 96).
 pub fn eight_parts() -> Vec<Primitive> {
     let mut parts = vec![
         Primitive::Box {
@@ -533,7 +542,7 @@ pub fn eight_parts() -> Vec<Primitive> {
         parts.push(Primitive::Cylinder {
             base: [x, y, 0.0],
             radius: 0.07,
-            height: 0.9,
+            height: 0.92,
         });
     }
     parts

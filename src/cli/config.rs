@@ -423,6 +423,9 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             concave_large: (!h.planar && h.concave_large < h.s2)
                 .then_some((h.concave_large, detect::CONCAVE_LARGE_ABOVE)),
             concave_share: detect::CONCAVE_SHARE,
+            mask_of_s1: detect::MASK_OF_S1,
+            // Off with --planar too.
+            faces: (!h.planar).then_some(detect::FACE_GAMMA_RATIO),
         },
         refine: refine::RefineParams {
             delta: h.delta1,

@@ -51,6 +51,12 @@ impl DetectParams {
         }
     }
 
+    /// Whether a refined mask covering `area` of the surface fits the area window (§2.7: checked
+    /// on the mask as well as on the aggregate): from [`DetectParams::mask_of_s1`] · s1 up to s2.
+    pub fn mask_in_window(&self, area: f64) -> bool {
+        area >= self.min_area * self.mask_of_s1 && area <= self.max_area
+    }
+
     fn seed_rule(&self) -> Rule {
         match (self.rule, self.concave_above) {
             (Rule::Both { gamma, contrast }, Some(g)) => Rule::Both {
@@ -91,6 +97,12 @@ pub struct DetectParams {
     /// its boundary also counts as concave when at least this share of its edges bend concavely,
     /// whatever their mean ([`bends_concavely`]; above 1: the mean alone).
     pub concave_share: f64,
+    /// A refined mask fits the area window from this share of s1 on (the aggregate must reach
+    /// s1 itself; [`DetectParams::mask_in_window`], [`MASK_OF_S1`]).
+    pub mask_of_s1: f64,
+    /// Features nested in one at least this many times more salient, and cut from it along
+    /// convex creases, are its faces and go back to it ([`faces_of_others`]); `None`: kept.
+    pub faces: Option<f64>,
 }
 
 impl Default for DetectParams {
@@ -126,9 +138,23 @@ impl Default for DetectParams {
             concave_above: Some(CONCAVE_ABOVE),
             concave_large: Some((CONCAVE_LARGE_AREA, CONCAVE_LARGE_ABOVE)),
             concave_share: CONCAVE_SHARE,
+            mask_of_s1: MASK_OF_S1,
+            faces: Some(FACE_GAMMA_RATIO),
         }
     }
 }
+
+/// The share of s1 a refined mask must reach, where its aggregate reaches s1 itself
+/// ([`DetectParams::mask_in_window`]). ALGORITHM.md §2.7 checks the window on the mask because
+/// masks measured a fifth to a half of their aggregates on the prototype; a mask just under s1
+/// is not such a case. The 8-part table's legs cover 1.1% of its surface, and a leg's mask,
+/// which loses a few rows of points at the tabletop, often fell just below 1%: at 100k points
+/// and noise 0.1%, two legs whose aggregates covered 1.03% and 1.17% had masks of 0.995% and
+/// 0.99% (984 and 977 points). Measured on the issue-4 grid (parts with best IoU ≥ 0.9 of 528):
+/// 0.9 408 → 411 (three legs found, none lost; the means the same), and with
+/// [`faces_of_others`] 413 → 416; 0.8 416 too, but a layout part lost (25k points, 0.05%,
+/// falloff 10: 0.97 → 0.72).
+pub const MASK_OF_S1: f64 = 0.9;
 
 /// A salient aggregate before refinement.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -239,6 +265,60 @@ pub fn bends_concavely(
     boundary_bend(mask, &inside, rows, &fine.centroid, normals)
         .is_some_and(|b| b.mean < 0.0 || b.concave_share >= share)
 }
+
+/// Which found features are faces of another: feature a is, when a found feature b `ratio` times
+/// more salient ([`FACE_GAMMA_RATIO`]: Γ_b · ratio < Γ_a) and a tenth larger holds it (a's
+/// mask lies within b's, [`NESTED_WITHIN`](super::partition::NESTED_WITHIN)), a is at least
+/// [`FACE_SHARE`] of b, and a's boundary does not bend concavely ([`bends_concavely`] with
+/// `share`). Part boundaries are concave creases (the minima rule, as for the gate): a large
+/// piece of a more salient feature, cut from the rest of it along convex creases, is one of its
+/// faces, and the feature that holds it should claim its points. `gamma[f]` and `masks[f]` are
+/// feature f's Γ and refined mask (sorted); a detached feature (Γ 0) is never a face.
+///
+/// The 8-part table's top is a slab 0.1 thick: its top and bottom faces meet only across the
+/// narrow rim, so each passed as a part of its own (Γ 0.003, boundary bend +0.14 and +0.23), and
+/// the tabletop's aggregate one level up (Γ 0.0001, best IoU 0.96) lost their points to them:
+/// the tabletop's best IoU 0.42 (100k points, noise 0.05%). Without them it is 0.90. The ratio
+/// and share keep the legs: a leg is 5% of the table, and a leg in an aggregate of two legs and
+/// a strip of tabletop (Γ 0.0011 against the legs' 0.04) bends concavely where it meets the
+/// underside. Without the bend condition (dropping every such nested feature), legs were lost to
+/// that aggregate: grid 0.949 / 0.895 / 148, no more parts found (2026-12-21, before the legs
+/// were sunk into the tabletop).
+///
+/// Complexity: O(F² · mask) for the containment, O(N) per bend tested (F features).
+pub fn faces_of_others(
+    ratio: f64,
+    gamma: &[f64],
+    masks: &[Vec<u32>],
+    fine: &Level,
+    normals: Option<&[[f32; 3]]>,
+    share: f64,
+) -> Vec<bool> {
+    (0..masks.len())
+        .map(|a| {
+            let held = (0..masks.len()).any(|b| {
+                b != a
+                    && gamma[a] > 0.0
+                    && gamma[b] * ratio < gamma[a]
+                    && masks[b].len() as f64 > 1.1 * masks[a].len() as f64
+                    && masks[a].len() as f64 >= FACE_SHARE * masks[b].len() as f64
+                    && super::partition::lies_within(
+                        &masks[a],
+                        &masks[b],
+                        super::partition::NESTED_WITHIN,
+                    )
+            });
+            held && !bends_concavely(fine, &masks[a], normals, share)
+        })
+        .collect()
+}
+
+/// How much more salient a feature must be than a nested one to make it a face
+/// ([`faces_of_others`], [`DetectParams::faces`]).
+pub const FACE_GAMMA_RATIO: f64 = 10.0;
+
+/// The smallest share of a feature a nested one covers to be its face ([`faces_of_others`]).
+pub const FACE_SHARE: f64 = 0.25;
 
 /// Whether `mask` (sorted) holds most of one of `parts` (sorted masks): at least
 /// [`HOLDS_WITHIN`] of its nodes ([`partition::lies_within`](super::partition::lies_within)).
