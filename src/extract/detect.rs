@@ -314,10 +314,12 @@ pub fn faces_of_others(
 }
 
 /// How much more salient a feature must be than a nested one to make it a face
-/// ([`faces_of_others`], [`DetectParams::faces`]).
+/// ([`faces_of_others`], [`DetectParams::faces`]). 5 gave the same labels on every scene of the
+/// issue-4 grid (2026-12-21).
 pub const FACE_GAMMA_RATIO: f64 = 10.0;
 
 /// The smallest share of a feature a nested one covers to be its face ([`faces_of_others`]).
+/// 0.1: the same parts found on the issue-4 grid, one leg lower (0.67 → 0.39).
 pub const FACE_SHARE: f64 = 0.25;
 
 /// Whether `mask` (sorted) holds most of one of `parts` (sorted masks): at least
