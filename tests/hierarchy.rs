@@ -856,8 +856,9 @@ fn a_thin_slabs_faces_go_back_to_it() {
     // The 8-part scene at 100k points, noise 0.05% of its diagonal (a cell of the issue-4 grid).
     // The tabletop is a slab 0.1 thick: its top and bottom faces meet only across the rim, and
     // each passes as a part (Γ 0.003, bounded by convex creases), nested in the tabletop's own
-    // aggregate (Γ 0.0001). As faces of it they go back to it (`DetectParams::faces`): the
-    // tabletop's best IoU 0.90 against 0.42 when they are kept.
+    // aggregate (Γ 0.0001; both figures read before the legs were sunk into the tabletop). As
+    // faces of it they go back to it (`DetectParams::faces`): the tabletop's best IoU 0.90
+    // against 0.42 when they are kept.
     let parts = synthetic::eight_parts();
     let (scene, cloud) = grid_scene(&parts, 100_000, 0.0005, 1.0, 1);
     let run = |config: &SegmentConfig| {

@@ -149,8 +149,8 @@ impl Default for DetectParams {
 /// masks measured a fifth to a half of their aggregates on the prototype; a mask just under s1
 /// is not such a case. The 8-part table's legs cover 1.1% of its surface, and a leg's mask,
 /// which loses a few rows of points at the tabletop, often fell just below 1%: at 100k points
-/// and noise 0.1%, two legs whose aggregates covered 1.03% and 1.17% had masks of 0.995% and
-/// 0.99% (984 and 977 points). Measured on the issue-4 grid (parts with best IoU ≥ 0.9 of 528):
+/// and noise 0.1%, two legs whose aggregates covered 1.03% and 1.17% had masks just under 1%
+/// (984 and 977 points; the scene before its legs were sunk into the tabletop). Measured on the issue-4 grid (parts with best IoU ≥ 0.9 of 528):
 /// 0.9 408 → 411 (three legs found, none lost; the means the same), and with
 /// [`faces_of_others`] 413 → 416; 0.8 416 too, but a layout part lost (25k points, 0.05%,
 /// falloff 10: 0.97 → 0.72).
@@ -277,11 +277,12 @@ pub fn bends_concavely(
 ///
 /// The 8-part table's top is a slab 0.1 thick: its top and bottom faces meet only across the
 /// narrow rim, so each passed as a part of its own (Γ 0.003, boundary bend +0.14 and +0.23), and
-/// the tabletop's aggregate one level up (Γ 0.0001, best IoU 0.96) lost their points to them:
-/// the tabletop's best IoU 0.42 (100k points, noise 0.05%). Without them it is 0.90. The ratio
-/// and share keep the legs: a leg is 5% of the table, and a leg in an aggregate of two legs and
-/// a strip of tabletop (Γ 0.0011 against the legs' 0.04) bends concavely where it meets the
-/// underside. Without the bend condition (dropping every such nested feature), legs were lost to
+/// the tabletop's aggregate one level up (Γ 0.0001, a mask of 16,212 points where the tabletop
+/// has 15,638) lost their points to them (these figures: 100k points, noise 0.05%, the scene
+/// before its legs were sunk). On the corrected scene the tabletop's best IoU is 0.42 with the
+/// faces kept and 0.90 without them. The ratio and share keep the legs: a leg is 5% of the
+/// table, and a leg in an aggregate of two legs and a strip of tabletop (Γ 0.0011 against the
+/// legs' 0.04) bends concavely where it meets the underside. Without the bend condition (dropping every such nested feature), legs were lost to
 /// that aggregate: grid 0.949 / 0.895 / 148, no more parts found (2026-12-21, before the legs
 /// were sunk into the tabletop).
 ///
@@ -296,18 +297,18 @@ pub fn faces_of_others(
 ) -> Vec<bool> {
     (0..masks.len())
         .map(|a| {
-            let held = (0..masks.len()).any(|b| {
-                b != a
-                    && gamma[a] > 0.0
-                    && gamma[b] * ratio < gamma[a]
-                    && masks[b].len() as f64 > 1.1 * masks[a].len() as f64
-                    && masks[a].len() as f64 >= FACE_SHARE * masks[b].len() as f64
-                    && super::partition::lies_within(
-                        &masks[a],
-                        &masks[b],
-                        super::partition::NESTED_WITHIN,
-                    )
-            });
+            let held = gamma[a] > 0.0
+                && (0..masks.len()).any(|b| {
+                    b != a
+                        && gamma[b] * ratio < gamma[a]
+                        && masks[b].len() as f64 > 1.1 * masks[a].len() as f64
+                        && masks[a].len() as f64 >= FACE_SHARE * masks[b].len() as f64
+                        && super::partition::lies_within(
+                            &masks[a],
+                            &masks[b],
+                            super::partition::NESTED_WITHIN,
+                        )
+                });
             held && !bends_concavely(fine, &masks[a], normals, share)
         })
         .collect()
