@@ -832,6 +832,8 @@ pub fn segment(
     let oriented = features.geometry.oriented.then_some(normals);
     let mut found = Vec::new();
     let mut found_masks = Vec::new();
+    // Per found feature: whether only its grown boundary passed the bend test.
+    let mut grown_only = Vec::new();
     for ((c, indicator), (mask_nodes, mask)) in refined.into_iter().zip(masks) {
         if !in_window(mask) {
             continue;
@@ -840,17 +842,22 @@ pub fn segment(
         // is kept: noise raises a true part's Γ, and a box's face can reach the same Γ and Γᶜ,
         // but it is bounded by convex creases. Nor one that holds a part found below the gate:
         // that is the part with some of the ground around it, and the ground's boundary against
-        // the neighbouring parts' feet bends concavely too.
-        if gated(&c)
-            && (!detect::bends_concavely(
-                &pyramid.levels[0],
-                &mask_nodes,
-                oriented,
-                detect_params.share_for(c.saliency.gamma),
-            ) || detect::holds_any(&mask_nodes, &plain))
-        {
+        // the neighbouring parts' feet bends concavely too. The bend is read where the mask
+        // ends or, failing that, one ring of neighbours out (`DetectParams::concave_boundary`).
+        let concave = gated(&c)
+            .then(|| {
+                detect_params.concave_boundary(
+                    &pyramid.levels[0],
+                    &mask_nodes,
+                    oriented,
+                    c.saliency.gamma,
+                )
+            })
+            .flatten();
+        if gated(&c) && (concave.is_none() || detect::holds_any(&mask_nodes, &plain)) {
             continue;
         }
+        grown_only.push(concave == Some(detect::Concave::Grown));
         found_masks.push(mask_nodes);
         found.push(partition::Feature {
             id: found.len(),
@@ -861,6 +868,15 @@ pub fn segment(
             mask_fraction: mask,
             indicator,
         });
+    }
+    // A feature found by its grown boundary alone inside another is that one again.
+    let again = detect::again_in_others(&grown_only, &found_masks);
+    let mut is_again = again.iter();
+    found.retain(|_| !is_again.next().is_some_and(|&a| a));
+    let mut is_again = again.iter();
+    found_masks.retain(|_| !is_again.next().is_some_and(|&a| a));
+    for (id, f) in found.iter_mut().enumerate() {
+        f.id = id;
     }
     // Faces of a more salient feature go back to it (`detect::faces_of_others`).
     if let Some(ratio) = detect_params.faces {

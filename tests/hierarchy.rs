@@ -897,6 +897,30 @@ fn a_legs_mask_just_under_s1_still_makes_it_a_part() {
 }
 
 #[test]
+fn a_legs_boundary_one_ring_out_bends_into_the_tabletop() {
+    // The 8-part scene at 100k points, noise 0.1%, seed 1. Two legs' aggregates pass the energy
+    // test just above the gate (Γ 0.056 and 0.061), but their refined masks end 0.01–0.03 below
+    // the tabletop, where the normals have not begun to turn: mean bends +0.086 and +0.002, so
+    // the bend test dropped them. One ring of neighbours out the boundary bends by −0.104 and
+    // −0.158 (`DetectParams::grown_bend`): best IoU 0.98 and 0.95 against 0.06 and 0.06.
+    let parts = synthetic::eight_parts();
+    let (scene, cloud) = grid_scene(&parts, 100_000, 0.001, 1.0, 1);
+    let run = |config: &SegmentConfig| {
+        let score = segment_score(&cloud, &scene.labels, config);
+        [4, 5].map(|leg| best_iou(&score, leg))
+    };
+    let legs = run(&SegmentConfig::default());
+    assert!(legs.iter().all(|&b| b >= 0.9), "legs 4 and 5: {legs:?}");
+    let mut own = SegmentConfig::default();
+    own.detect.grown_bend = None;
+    let legs = run(&own);
+    assert!(
+        legs.iter().all(|&b| b < 0.5),
+        "the mask's own boundary only: legs 4 and 5: {legs:?}"
+    );
+}
+
+#[test]
 fn a_large_face_bounded_by_convex_creases_is_not_a_part() {
     // The 8-part scene at 400k points, noise 0.05% of its diagonal, seed 2 (`hagg generate
     // eight-parts -n 400000 --noise 0.0005 --seed 2`): the slab's bottom face, 16% of the

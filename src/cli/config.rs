@@ -426,6 +426,7 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             mask_of_s1: detect::MASK_OF_S1,
             // Off with --planar too.
             faces: (!h.planar).then_some(detect::FACE_GAMMA_RATIO),
+            grown_bend: Some(detect::GROWN_BEND),
         },
         refine: refine::RefineParams {
             delta: h.delta1,

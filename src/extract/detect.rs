@@ -51,6 +51,29 @@ impl DetectParams {
         }
     }
 
+    /// The bend test of a refined candidate of Γ `gamma`: [`Concave::Own`] when its mask's
+    /// boundary bends concavely ([`bends_concavely`] with [`DetectParams::share_for`]), else
+    /// [`Concave::Grown`] when the mask grown by one ring does so by more than
+    /// [`DetectParams::grown_bend`] ([`grown_bends_concavely`]); `None` when neither.
+    pub fn concave_boundary(
+        &self,
+        fine: &Level,
+        mask: &[u32],
+        normals: Option<&[[f32; 3]]>,
+        gamma: f64,
+    ) -> Option<Concave> {
+        if bends_concavely(fine, mask, normals, self.share_for(gamma)) {
+            Some(Concave::Own)
+        } else if self
+            .grown_bend
+            .is_some_and(|margin| grown_bends_concavely(fine, mask, normals, margin))
+        {
+            Some(Concave::Grown)
+        } else {
+            None
+        }
+    }
+
     /// Whether a refined mask covering `area` of the surface fits the area window (§2.7: checked
     /// on the mask as well as on the aggregate): from [`DetectParams::mask_of_s1`] · s1 up to s2.
     pub fn mask_in_window(&self, area: f64) -> bool {
@@ -103,6 +126,10 @@ pub struct DetectParams {
     /// Features nested in one at least this many times more salient, and cut from it along
     /// convex creases, are its faces and go back to it ([`faces_of_others`]); `None`: kept.
     pub faces: Option<f64>,
+    /// A boundary that does not bend concavely where the mask ends still passes the bend test
+    /// when the mask grown by one ring of neighbours bends concavely by more than this
+    /// ([`grown_bends_concavely`], [`GROWN_BEND`]); `None`: the mask's own boundary only.
+    pub grown_bend: Option<f64>,
 }
 
 impl Default for DetectParams {
@@ -140,6 +167,7 @@ impl Default for DetectParams {
             concave_share: CONCAVE_SHARE,
             mask_of_s1: MASK_OF_S1,
             faces: Some(FACE_GAMMA_RATIO),
+            grown_bend: Some(GROWN_BEND),
         }
     }
 }
@@ -264,6 +292,108 @@ pub fn bends_concavely(
     let rows = (&fine.coupling.offsets[..], &fine.coupling.cols[..]);
     boundary_bend(mask, &inside, rows, &fine.centroid, normals)
         .is_some_and(|b| b.mean < 0.0 || b.concave_share >= share)
+}
+
+/// The default [`DetectParams::grown_bend`].
+///
+/// A refined mask's boundary can stop where the normals begin to turn, short of the crease: the
+/// normals are fitted over a neighbourhood, so near a crease they mix both surfaces and the
+/// crease is smeared over a band about two neighbourhoods wide. A mask that ends on the inner
+/// edge of that band has boundary edges between normals of its own surface only, and on a thin
+/// curved part those bend with the part's own curvature. The 8-part table's legs (cylinders of
+/// radius 0.07) end 0.01–0.03 below the tabletop's underside (100k points, noise 0.1%, seed 1):
+/// Γ 0.056 and 0.061, just above the gate, mean bends +0.086 and +0.002, so both legs were
+/// lost. One ring of neighbours further out the boundary lies in the band, and bends by −0.104
+/// and −0.158 (shares 0.64 and 0.62). True parts found that way bent by −0.10 to −0.32; but
+/// pieces of a slab around a part's foot, bounded by the slab's convex rim as well as by the
+/// foot, reach −0.025 to −0.040 grown (shares 0.46–0.51): the margin keeps them out. Grown by
+/// one ring with no margin, they passed: the grid lost a layout scene's ARI 0.986 → 0.878 and
+/// two parts at 25k points. With the margin and [`again_in_others`], parts with best IoU ≥ 0.9
+/// (issue-4 sweep, 528 a set; 2026-12-21): grid 416 → 423, seed 2 420 → 420, seed 3 409 → 417,
+/// turned 1° 412 → 417, held-out layouts 60 → 60 of 63, none lost in any (README).
+pub const GROWN_BEND: f64 = 0.05;
+
+/// Whether `mask` grown by one ring of `fine`'s neighbours meets its surroundings along a clearly
+/// concave boundary: the mean bend of [`grown_boundary_bend`] below −`margin`. False without
+/// oriented normals (`normals` `None`, or not one per node) or without boundary edges.
+///
+/// Complexity: O(N) for the membership marks, O(edges of the grown mask) for the ring and the
+/// bend.
+pub fn grown_bends_concavely(
+    fine: &Level,
+    mask: &[u32],
+    normals: Option<&[[f32; 3]]>,
+    margin: f64,
+) -> bool {
+    let Some(normals) = normals.filter(|n| n.len() == fine.len()) else {
+        return false;
+    };
+    let rows = (&fine.coupling.offsets[..], &fine.coupling.cols[..]);
+    grown_boundary_bend(mask, rows, &fine.centroid, normals).is_some_and(|b| b.mean < -margin)
+}
+
+/// [`boundary_bend`] of `mask` grown by one ring: the mask and every node with an edge into it,
+/// over the graph `rows` (offsets, columns) of `position.len()` nodes.
+pub fn grown_boundary_bend(
+    mask: &[u32],
+    (offsets, cols): (&[usize], &[u32]),
+    position: &[[f32; 3]],
+    normals: &[[f32; 3]],
+) -> Option<Bend> {
+    let mut inside = vec![false; position.len()];
+    for &i in mask {
+        inside[i as usize] = true;
+    }
+    let mut grown = mask.to_vec();
+    for &i in mask {
+        for &j in &cols[offsets[i as usize]..offsets[i as usize + 1]] {
+            if !inside[j as usize] {
+                inside[j as usize] = true;
+                grown.push(j);
+            }
+        }
+    }
+    grown.sort_unstable();
+    boundary_bend(&grown, &inside, (offsets, cols), position, normals)
+}
+
+/// Which boundary passed [`DetectParams::concave_boundary`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Concave {
+    /// The refined mask's own boundary.
+    Own,
+    /// Only the mask grown by one ring ([`grown_bends_concavely`]).
+    Grown,
+}
+
+/// Which found features are another found feature again: feature a is, when it passed the bend
+/// test by its grown boundary only (`grown[a]`), and a found feature b that did not (its own
+/// boundary passed, or it took no bend test) holds it (a's mask lies within b's,
+/// [`NESTED_WITHIN`](super::partition::NESTED_WITHIN)) and a is at least [`FACE_SHARE`] of b.
+/// The grown boundary finds a mask that ends short of its crease; a mask nested in another
+/// part's that ends short of a crease is most often that part cut where its own crease begins.
+/// On layout 1 at 25k points and noise 0.1% (seed 2) a box's top three quarters (Γ 0.124, 1,001
+/// points, grown bend −0.114) passed beside the whole box (Γ 0.168, 1,407 points) and claimed
+/// its points first (its Γᶜ is lower): the box fell 0.96 → 0.73. A leg held by the whole table
+/// (a detached component, 19,912 points) is a twentieth of it and stays. `masks[f]` is sorted.
+///
+/// Complexity: O(F² · mask) for the containment (F features).
+pub fn again_in_others(grown: &[bool], masks: &[Vec<u32>]) -> Vec<bool> {
+    (0..masks.len())
+        .map(|a| {
+            grown[a]
+                && (0..masks.len()).any(|b| {
+                    b != a
+                        && !grown[b]
+                        && masks[a].len() as f64 >= FACE_SHARE * masks[b].len() as f64
+                        && super::partition::lies_within(
+                            &masks[a],
+                            &masks[b],
+                            super::partition::NESTED_WITHIN,
+                        )
+                })
+        })
+        .collect()
 }
 
 /// Which found features are faces of another: feature a is, when a found feature b `ratio` times
@@ -422,6 +552,71 @@ mod tests {
         assert!(!holds_any(&mask, &[part]), "5 of 7 nodes held");
         let (half, empty): (Vec<u32>, Vec<u32>) = ((15..25).collect(), Vec::new());
         assert!(!holds_any(&mask, &[half, empty]));
+    }
+
+    #[test]
+    fn a_feature_found_by_its_grown_boundary_inside_another_is_that_one_again() {
+        // 0: a box, found by its own boundary; 1: its top three quarters, found by the grown
+        // boundary only; 2: a leg-sized piece of a large detached table, grown only; 3: the
+        // table, which took no bend test.
+        let box_: Vec<u32> = (0..100).collect();
+        let top: Vec<u32> = (25..100).collect();
+        let table: Vec<u32> = (1000..3000).collect();
+        let leg: Vec<u32> = (1000..1100).collect();
+        let masks = vec![box_, top.clone(), leg, table];
+        assert_eq!(
+            again_in_others(&[false, true, true, false], &masks),
+            vec![false, true, false, false]
+        );
+        // Found by its own boundary, the top stays; and a grown-only holder does not count.
+        assert_eq!(
+            again_in_others(&[false, false, true, false], &masks),
+            vec![false; 4]
+        );
+        assert_eq!(
+            again_in_others(&[true, true], &[(0..100).collect(), top]),
+            vec![false, false]
+        );
+    }
+
+    #[test]
+    fn a_mask_that_stops_short_of_a_crease_bends_concavely_one_ring_out() {
+        // Nodes 0..6 along +x, each joined to the next. The mask (0, 1, 2) ends where its own
+        // surface's normals (up) still hold at node 3; the crease's normals turn from node 4 on.
+        let n = 6;
+        let mut offsets = vec![0usize];
+        let mut cols = Vec::new();
+        for i in 0..n {
+            if i > 0 {
+                cols.push(i as u32 - 1);
+            }
+            if i + 1 < n {
+                cols.push(i as u32 + 1);
+            }
+            offsets.push(cols.len());
+        }
+        let position: Vec<[f32; 3]> = (0..n).map(|i| [i as f32, 0.0, 0.0]).collect();
+        let up = [0.0f32, 0.0, 1.0];
+        let s = 0.5f32.sqrt();
+        let normals = |turn: [f32; 3]| vec![up, up, up, up, turn, turn];
+        let rows = (&offsets[..], &cols[..]);
+        let mask = [0u32, 1, 2];
+        // A valley beyond node 3: flat where the mask ends, clearly concave one ring out.
+        let valley = normals([-s, 0.0, s]);
+        let mut inside = vec![false; n];
+        inside[..3].fill(true);
+        let own = boundary_bend(&mask, &inside, rows, &position, &valley).unwrap();
+        assert_eq!(own.mean, 0.0);
+        let grown = grown_boundary_bend(&mask, rows, &position, &valley).unwrap();
+        assert!(grown.mean < -0.5 && grown.concave_share == 1.0, "{grown:?}");
+        // A ridge there: convex one ring out as well.
+        let ridge = grown_boundary_bend(&mask, rows, &position, &normals([s, 0.0, s])).unwrap();
+        assert!(ridge.mean > 0.5, "{ridge:?}");
+        // Barely turning: concave, but within the margin.
+        let t = 0.03f32;
+        let faint = normals([-t, 0.0, (1.0 - t * t).sqrt()]);
+        let faint = grown_boundary_bend(&mask, rows, &position, &faint).unwrap();
+        assert!(faint.mean < 0.0 && faint.mean > -GROWN_BEND, "{faint:?}");
     }
 
     #[test]
