@@ -942,6 +942,27 @@ fn a_large_face_bounded_by_convex_creases_is_not_a_part() {
 }
 
 #[test]
+fn a_box_side_face_under_a_tenth_of_the_surface_does_not_cut_the_box() {
+    // The 8-part scene at 400k points, noise 0.05%, density falling 10x across it, seed 1: the
+    // box's side face toward the table, 8.3% of the surface with Γ 0.015 (below the gate) and a
+    // convex boundary (+0.22), passed as a part while the large-part test started at 10% and
+    // cut the box: best IoU 0.87 (ARI 0.825). From 7% (`detect::CONCAVE_LARGE_AREA`) it takes
+    // the bend test and fails it: the box 1.00 (ARI 0.992).
+    let parts = synthetic::eight_parts();
+    let (scene, cloud) = grid_scene(&parts, 400_000, 0.0005, 10.0, 1);
+    let run = |config: &SegmentConfig| {
+        let score = segment_score(&cloud, &scene.labels, config);
+        (score.ari, best_iou(&score, 0))
+    };
+    let (ari, cube) = run(&SegmentConfig::default());
+    assert!(ari >= 0.95 && cube >= 0.95, "ARI {ari}, box {cube}");
+    let mut tenth = SegmentConfig::default();
+    tenth.detect.concave_large = tenth.detect.concave_large.map(|(_, g)| (0.1, g));
+    let (ari, cube) = run(&tenth);
+    assert!(ari < 0.9 && cube < 0.9, "from 10%: ARI {ari}, box {cube}");
+}
+
+#[test]
 fn a_sphere_sunk_into_a_box_keeps_its_concave_boundary_under_noise() {
     // The 8-part scene at 400k points, noise 0.3% of its diagonal, seed 2: the sphere, sunk
     // into the box's top and 12% of the surface, takes the large-part test (Γ 0.027). In the

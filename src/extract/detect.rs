@@ -238,7 +238,16 @@ pub const MAX_ENERGY: f64 = 0.25;
 /// parts, such as the 8-part table's legs (Γ up to 0.007, bend +0.09), are real. Meshes with
 /// `--s2 0.8`: the bunny's features 12 → 9 (as points 6 → 5), the elephant and armadillo as
 /// before.
-pub const CONCAVE_LARGE_AREA: f64 = 0.1;
+///
+/// 0.07 since 2026-12-21 (fifth session, with the grown bend): the 8-part box's side faces, 8.3%
+/// of the surface with Γ 0.015 and a convex boundary (+0.22), passed as parts and cut the box
+/// (400k / 0.05% / falloff 10: 0.87 and 0.83 on seeds 1 and 2). Parts with best IoU ≥ 0.9 of
+/// 528, 0.1 → 0.07: grid 423 → 424 (0.958 / 0.894 / 148 → 0.961 / 0.903 / 149), seed 2 420 →
+/// 421 (0.950 / 0.904 / 151 → 0.952 / 0.910 / 152), seed 3 417 → 418 (0.953 / 0.864 / 149 →
+/// 0.954 / 0.875 / 149), the grid turned 1° and the held-out layouts the same (417; 60 of 63),
+/// none lost. 0.05: grid 422, a layout part at 25k / 0.1% lost (0.95 → 0.25, ARI 0.818 →
+/// 0.480).
+pub const CONCAVE_LARGE_AREA: f64 = 0.07;
 
 /// The Γ of [`DetectParams::concave_large`].
 pub const CONCAVE_LARGE_ABOVE: f64 = 0.01;
