@@ -374,8 +374,8 @@ pub struct HierarchyArgs {
     pub concave_above: f64,
     /// Parts covering more than this fraction of the surface need the same concave boundary
     /// from Γ 0.01 on: a face of the scene (a slab's bottom, a wall, a box's side) can pass the
-    /// energy test with a small Γ but meets its surroundings along convex creases only. At or above --s2
-    /// it has no effect, nor with --planar.
+    /// energy test with a small Γ but meets its surroundings along convex creases only. At or
+    /// above --s2 it has no effect, nor with --planar.
     #[arg(long, default_value_t = CONCAVE_LARGE, allow_negative_numbers = true, value_name = "A")]
     pub concave_large: f64,
     /// τ_c: largest contrast Γᶜ (mean boundary coupling over mean internal coupling).

@@ -319,7 +319,9 @@ pub fn bends_concavely(
 /// one ring with no margin, they passed: the grid lost a layout scene's ARI 0.986 → 0.878 and
 /// two parts at 25k points. With the margin and [`again_in_others`], parts with best IoU ≥ 0.9
 /// (issue-4 sweep, 528 a set; 2026-12-21): grid 416 → 423, seed 2 420 → 420, seed 3 409 → 417,
-/// turned 1° 412 → 417, held-out layouts 60 → 60 of 63, none lost in any (README).
+/// turned 1° 412 → 417, held-out layouts 60 → 60 of 63, none lost in any (README). With the
+/// large-part test from 7% (grid 424): a margin of 0.08 gives the same grid, 0.03 the same parts
+/// but that layout scene's slab piece again (0.986 → 0.878; mean worst 0.903 → 0.898).
 pub const GROWN_BEND: f64 = 0.05;
 
 /// Whether `mask` grown by one ring of `fine`'s neighbours meets its surroundings along a clearly
