@@ -711,6 +711,22 @@ pub struct Segmentation {
     pub point_area: crate::aggregate::area::PointAreaReport,
 }
 
+/// Drops the found features that `drop` marks, and their masks (kept in step with them), and
+/// numbers the rest from 0 again.
+fn drop_features(
+    found: &mut Vec<crate::extract::partition::Feature>,
+    masks: &mut Vec<Vec<u32>>,
+    drop: &[bool],
+) {
+    let mut marked = drop.iter();
+    found.retain(|_| !marked.next().is_some_and(|&d| d));
+    let mut marked = drop.iter();
+    masks.retain(|_| !marked.next().is_some_and(|&d| d));
+    for (id, f) in found.iter_mut().enumerate() {
+        f.id = id;
+    }
+}
+
 /// Runs the whole method: features, ω, pyramid, detection, refinement, partition.
 ///
 /// # Complexity
@@ -844,19 +860,20 @@ pub fn segment(
         // that is the part with some of the ground around it, and the ground's boundary against
         // the neighbouring parts' feet bends concavely too. The bend is read where the mask
         // ends or, failing that, one ring of neighbours out (`DetectParams::concave_boundary`).
-        let concave = gated(&c)
-            .then(|| {
-                detect_params.concave_boundary(
-                    &pyramid.levels[0],
-                    &mask_nodes,
-                    oriented,
-                    c.saliency.gamma,
-                )
-            })
-            .flatten();
-        if gated(&c) && (concave.is_none() || detect::holds_any(&mask_nodes, &plain)) {
-            continue;
-        }
+        let concave = if gated(&c) {
+            let concave = detect_params.concave_boundary(
+                &pyramid.levels[0],
+                &mask_nodes,
+                oriented,
+                c.saliency.gamma,
+            );
+            if concave.is_none() || detect::holds_any(&mask_nodes, &plain) {
+                continue;
+            }
+            concave
+        } else {
+            None
+        };
         grown_only.push(concave == Some(detect::Concave::Grown));
         found_masks.push(mask_nodes);
         found.push(partition::Feature {
@@ -871,13 +888,7 @@ pub fn segment(
     }
     // A feature found by its grown boundary alone inside another is that one again.
     let again = detect::again_in_others(&grown_only, &found_masks);
-    let mut is_again = again.iter();
-    found.retain(|_| !is_again.next().is_some_and(|&a| a));
-    let mut is_again = again.iter();
-    found_masks.retain(|_| !is_again.next().is_some_and(|&a| a));
-    for (id, f) in found.iter_mut().enumerate() {
-        f.id = id;
-    }
+    drop_features(&mut found, &mut found_masks, &again);
     // Faces of a more salient feature go back to it (`detect::faces_of_others`).
     if let Some(ratio) = detect_params.faces {
         let gammas: Vec<f64> = found.iter().map(|f| f.saliency.gamma).collect();
@@ -889,13 +900,7 @@ pub fn segment(
             oriented,
             detect_params.concave_share,
         );
-        let mut face = faces.iter();
-        found.retain(|_| !face.next().is_some_and(|&f| f));
-        let mut face = faces.iter();
-        found_masks.retain(|_| !face.next().is_some_and(|&f| f));
-        for (id, f) in found.iter_mut().enumerate() {
-            f.id = id;
-        }
+        drop_features(&mut found, &mut found_masks, &faces);
     }
     drop(interp_t);
     laps.lap("detect+refine");
