@@ -96,40 +96,63 @@ pub struct ScaleReport {
     pub feature_radius: f64,
     /// ⌈π σ̂ R / h̄²⌉ before clamping.
     pub rule: f64,
-    /// The k_geom used: the rule clamped to [20, 160].
+    /// The k_geom used: the rule clamped to [20, [`GEOM_K_MAX`]].
     pub geom_k: usize,
     /// How that neighbourhood is gathered: 0 for the `geom_k` nearest neighbours, else this many
     /// hops of the fine graph (`geom_k` above [`HOPS_ABOVE`]).
     pub hops: usize,
     /// Points the estimate was made on.
     pub sampled: usize,
+    /// The neighbours σ̂ was fitted over ([`NOISE_KS`], [`NOISE_FIT_RATIO`]).
+    pub noise_k: usize,
 }
+
+/// The neighbourhood sizes σ̂ may be fitted over, smallest first ([`choose_geom_k`]).
+pub const NOISE_KS: [usize; 3] = [20, 80, 320];
+
+/// The largest median ratio of a plane fit's rms residual to the distance of its farthest
+/// neighbour at which [`choose_geom_k`] reads σ̂ from fits of that size.
+///
+/// A plane fitted to a patch not much wider than the noise follows the noise: on the plane
+/// [-1, 1]² with σ 0.006 the 20-nearest fits give σ̂ 0.0054 at 10,000 points (their farthest
+/// neighbour about eight σ away) but 0.0040 at 160,000 (two σ), so σ̂ fell as the density rose
+/// and the rule with it. On the issue-4 layouts at noise 0.3% (σ 0.016) the 20-nearest σ̂ was
+/// 0.015, 0.0125, 0.0091, 0.0070 and 0.0045 at 25k, 100k, 400k, 1M and 4M points; read from
+/// the first of 20, 80 and 320 neighbours whose ratio is at most 0.2 it is 0.015, 0.0157, 0.0156,
+/// 0.0146 and 0.0118 (320 neighbours at 4M are still too few). Fits are accurate to about 0.16
+/// (the 25k and 100k cases) and low from about 0.21. On the issue-4 grid the 20 nearest serve
+/// every scene at noise 0.05% and those below 400k points at 0.1%; 80 neighbours serve the
+/// others at 0.1% (σ̂ 0.0049–0.0057, against σ about 0.0054 on the layouts and 0.0058 on the
+/// 8-part scene).
+pub const NOISE_FIT_RATIO: f64 = 0.2;
+
+/// The largest automatic k_geom ([`choose_geom_k`]): 25 times the graph's 20, five hops.
+///
+/// Until 2026-12-21 (sixth session) 160, three hops. With σ̂ measured where the 20 nearest
+/// follow the noise ([`NOISE_FIT_RATIO`]) the rule asks for 300–1,200 neighbours at 400k–4M points
+/// and noise 0.3%, where three hops left the normals too noisy: layout 1 at 1M points, noise 0.3%,
+/// falloff 10 lost a box into the slab (ARI 0.699; 0.956 with five hops). Six hops (a cap of
+/// 1,000) lost a box of layout 2 at 1M / 0.3% / uniform (0.959 → 0.846), which five keep (0.955).
+/// Each hop costs one pass of moment sums over the graph (README).
+pub const GEOM_K_MAX: usize = 500;
 
 /// §13's rule for the geometry neighbourhood: the curvature signal δ·n ≈ H ρ̄²/2 of the smallest
 /// curvature H_min = 1/R that must separate parts has to exceed the noise σ̂, which with the
 /// neighbourhood's area k·h̄² gives k_geom = ⌈4π σ̂ / (h̄² · 4 · H_min)⌉ = ⌈π σ̂ R / h̄²⌉, clamped to
-/// [20, 160]. σ̂ and h̄² are medians over at most 20,000 points (every ⌈N/20000⌉-th in Morton
-/// order) of their 20-neighbour plane fits. Above [`HOPS_ABOVE`], the neighbourhood is ⌈√(k_geom /
-/// k)⌉ hops of the k-NN graph (k: the graph's).
+/// [20, [`GEOM_K_MAX`]]. h̄² is the median of π r₂₀² / 20 over at most 20,000 points (every
+/// ⌈N/20000⌉-th in Morton order), σ̂ the median rms residual of their 20-neighbour plane fits, or,
+/// where those fits follow the noise (their median residual above [`NOISE_FIT_RATIO`] of the
+/// distance to the 20th neighbour), of the 80- or 320-neighbour fits of every fourth of those
+/// points, the first size that does not. ALGORITHM.md §13 reads σ̂ from the 20-neighbour fits
+/// alone, which underestimates it on dense noisy scans (figures at [`NOISE_FIT_RATIO`]). Above
+/// [`HOPS_ABOVE`], the neighbourhood is ⌈√(k_geom / k)⌉ hops of the k-NN graph (k: the graph's).
+///
+/// Complexity: O(S · 20 log N) for S sampled points, and O(S/4 · (80 + 320) log N) more on dense
+/// noisy input.
 pub fn choose_geom_k(xyz: &[Vec3], index: &KnnIndex, feature_radius: f64, k: usize) -> ScaleReport {
     let n = xyz.len();
     let stride = n.div_ceil(20_000).max(1);
     let sample: Vec<u32> = (0..n).step_by(stride).map(|i| i as u32).collect();
-    let mut noise = Vec::with_capacity(sample.len());
-    let mut area = Vec::with_capacity(sample.len());
-    index.knn_blocks_of(xyz, &sample, 20, |block| {
-        for r in 0..block.len {
-            let (idx, d2) = block.row(r);
-            if idx.len() < 20 {
-                continue;
-            }
-            let i = sample[block.start + r] as usize;
-            if let Some(res) = geometry::points::plane_residual(xyz, i, idx) {
-                noise.push(res);
-                area.push(std::f64::consts::PI * d2[19] as f64 / 20.0);
-            }
-        }
-    });
     let median = |v: &mut Vec<f64>| {
         if v.is_empty() {
             return 0.0;
@@ -137,13 +160,48 @@ pub fn choose_geom_k(xyz: &[Vec3], index: &KnnIndex, feature_radius: f64, k: usi
         let m = v.len() / 2;
         *v.select_nth_unstable_by(m, f64::total_cmp).1
     };
+    // Each fit's rms residual, and that over the distance to its farthest neighbour; the first
+    // size (all of `sample`) also gives the areas.
+    let fit = |queries: &[u32], kq: usize, area: &mut Vec<f64>| -> (Vec<f64>, Vec<f64>) {
+        let (mut noise, mut ratio) = (Vec::new(), Vec::new());
+        index.knn_blocks_of(xyz, queries, kq, |block| {
+            for r in 0..block.len {
+                let (idx, d2) = block.row(r);
+                if idx.len() < kq {
+                    continue;
+                }
+                let i = queries[block.start + r] as usize;
+                if let Some(res) = geometry::points::plane_residual(xyz, i, idx) {
+                    noise.push(res);
+                    let far = f64::from(d2[kq - 1]).sqrt();
+                    ratio.push(if far > 0.0 { res / far } else { 0.0 });
+                    if kq == NOISE_KS[0] {
+                        area.push(std::f64::consts::PI * d2[kq - 1] as f64 / kq as f64);
+                    }
+                }
+            }
+        });
+        (noise, ratio)
+    };
+    let mut area = Vec::with_capacity(sample.len());
+    let (mut noise, mut ratio) = fit(&sample, NOISE_KS[0], &mut area);
+    let sampled = noise.len();
+    let mut noise_k = NOISE_KS[0];
+    let wider: Vec<u32> = sample.iter().copied().step_by(4).collect();
+    for &kq in &NOISE_KS[1..] {
+        if median(&mut ratio) <= NOISE_FIT_RATIO || n <= kq {
+            break;
+        }
+        (noise, ratio) = fit(&wider, kq, &mut area);
+        noise_k = kq;
+    }
     let (sigma, h2) = (median(&mut noise), median(&mut area));
     let rule = if h2 > 0.0 {
         (std::f64::consts::PI * sigma * feature_radius / h2).ceil()
     } else {
         20.0
     };
-    let geom_k = rule.clamp(20.0, 160.0) as usize;
+    let geom_k = rule.clamp(20.0, GEOM_K_MAX as f64) as usize;
     let hops = if geom_k > HOPS_ABOVE {
         ((geom_k as f64 / k.max(1) as f64).sqrt().ceil() as usize).max(1)
     } else {
@@ -156,7 +214,8 @@ pub fn choose_geom_k(xyz: &[Vec3], index: &KnnIndex, feature_radius: f64, k: usi
         rule,
         geom_k,
         hops,
-        sampled: noise.len(),
+        sampled,
+        noise_k,
     }
 }
 
@@ -974,8 +1033,9 @@ pub fn segment(
         {
             let l0 = &pyramid.levels[0];
             let graph = (&l0.coupling.offsets[..], &l0.coupling.cols[..]);
-            // `--geom-k auto` measured the scale already, the same way (the 20 nearest, which
-            // are the graph's rows at the default k); otherwise it is read from the graph.
+            // `--geom-k auto` measured the scale already: h̄² from the 20 nearest (the graph's
+            // rows at the default k), σ̂ from them or, where they follow the noise, from more
+            // (`choose_geom_k`). Otherwise both are read from the graph's rows.
             let scale = match features.report.scale {
                 Some(s) if config.features.k == 20 => Some(crate::extract::refit::Scale {
                     noise: s.noise,

@@ -221,22 +221,41 @@ fn noisy_sphere_is_reported_at_both_neighbourhoods() {
     );
 }
 
+/// The automatic scale of `n` points on the plane [-1, 1]² (area 4, so h̄² ≈ 4 / N) with noise
+/// σ along z, for a feature radius of 1.
+fn plane_scale(n: usize, noise: f64) -> hagg::pipeline::ScaleReport {
+    let cloud = to_cloud(&sample(Shape::Plane, n, noise, Order::Shuffled, 5), false);
+    let config = FeaturesConfig {
+        geom_k_auto: true,
+        feature_radius: Some(1.0),
+        graph: GraphMode::Knn,
+        ..Default::default()
+    };
+    let f = features(&cloud, &config, &NoProgress);
+    let s = f.report.scale.expect("a scale report");
+    assert_eq!(f.report.geom_k, s.geom_k);
+    s
+}
+
+#[test]
+fn noise_wider_than_the_twenty_nearest_is_measured_over_more_neighbours() {
+    // σ 0.006: at 10,000 points the 20 nearest reach about 0.05, eight σ; at 160,000 about
+    // 0.013, two σ, and a plane fitted to so few follows the noise.
+    let (sparse, dense) = (plane_scale(10_000, 0.006), plane_scale(160_000, 0.006));
+    eprintln!(
+        "σ̂ {:.5} over {} then {:.5} over {}",
+        sparse.noise, sparse.noise_k, dense.noise, dense.noise_k
+    );
+    assert_eq!(sparse.noise_k, 20);
+    assert!(dense.noise_k > 20, "σ̂ over the {} nearest", dense.noise_k);
+    for s in [sparse, dense] {
+        assert!((0.8..1.1).contains(&(s.noise / 0.006)), "σ̂ {}", s.noise);
+    }
+}
+
 #[test]
 fn data_driven_geom_k_measures_noise_and_spacing() {
-    // The plane [-1, 1]²: area 4, so h̄² ≈ 4 / N; noise σ along z.
-    let auto = |n: usize, noise: f64| {
-        let cloud = to_cloud(&sample(Shape::Plane, n, noise, Order::Shuffled, 5), false);
-        let config = FeaturesConfig {
-            geom_k_auto: true,
-            feature_radius: Some(1.0),
-            graph: GraphMode::Knn,
-            ..Default::default()
-        };
-        let f = features(&cloud, &config, &NoProgress);
-        let s = f.report.scale.expect("a scale report");
-        assert_eq!(f.report.geom_k, s.geom_k);
-        s
-    };
+    let auto = plane_scale;
     let a = auto(40_000, 0.002);
     // The plane fit's rms residual is σ·√(18/21) on average; its median a little less.
     assert!((0.7..1.1).contains(&(a.noise / 0.002)), "σ̂ {}", a.noise);
@@ -253,7 +272,8 @@ fn data_driven_geom_k_measures_noise_and_spacing() {
         a.rule,
         b.rule
     );
-    assert!((20..=160).contains(&a.geom_k) && (20..=160).contains(&b.geom_k));
+    let cap = 20..=hagg::pipeline::GEOM_K_MAX;
+    assert!(cap.contains(&a.geom_k) && cap.contains(&b.geom_k));
     let flat = auto(40_000, 0.0);
     assert_eq!(flat.geom_k, 20);
     // Above 40 neighbours the neighbourhood is ⌈√(k_geom / 20)⌉ hops of the graph.
@@ -264,7 +284,9 @@ fn data_driven_geom_k_measures_noise_and_spacing() {
         a.geom_k,
         a.hops
     );
-    assert_eq!(b.hops, 3, "k_geom {} → {} hops", b.geom_k, b.hops);
+    // The rule asks for about 214 there: four hops (three under the cap of 160 until 2026-12-21).
+    assert_eq!(b.hops, 4, "k_geom {} → {} hops", b.geom_k, b.hops);
+    assert_eq!((a.noise_k, b.noise_k), (20, 20));
 }
 
 /// |H|·R, normal errors (degrees) and the convex fraction on the unit sphere of `noise`, with

@@ -127,11 +127,12 @@ pub struct FeaturesArgs {
     /// Neighbours used to estimate normals, curvature and convexity (k_geom ≥ 3), or `auto` (the
     /// default) to choose them from the data: enough that the curvature of a part of
     /// --feature-radius stands above the measured noise at the measured point spacing
-    /// (ALGORITHM.md §13; 20–160, written to the report's `scale`). Up to 40 they are the nearest
-    /// neighbours; beyond, the points within ⌈√(k_geom/k)⌉ steps of the graph (weighted by the
-    /// paths that reach them), which costs less than a larger query. A number K always means the
-    /// K nearest. Larger neighbourhoods smooth
-    /// noise away but blur thin parts and sharp edges; separate from --k.
+    /// (ALGORITHM.md §13; 20–500, written to the report's `scale`; the noise is measured over 80
+    /// or 320 neighbours where the 20 nearest are too few to tell it from the surface). Up to 40
+    /// they are the nearest neighbours; beyond, the points within ⌈√(k_geom/k)⌉ steps of the
+    /// graph (weighted by the paths that reach them), which costs less than a larger query. A
+    /// number K always means the K nearest. Larger neighbourhoods smooth noise away but blur thin
+    /// parts and sharp edges; separate from --k.
     #[arg(long, default_value = "auto", value_name = "K|auto", value_parser = parse_geom_k)]
     pub geom_k: GeomK,
     /// With --geom-k auto: the radius of the smallest rounded part that must stand out, in the

@@ -124,9 +124,10 @@ pub struct Scale {
 }
 
 impl Scale {
-    /// σ̂ and h̄² as [`crate::pipeline::choose_geom_k`] measures them (medians of the k-nearest
-    /// plane fits' rms residual and of π r_k² / k), from the fine graph's rows instead of a new
-    /// search: a symmetric k-NN graph's row holds the node's k nearest. Sampled at every
+    /// σ̂ and h̄² as [`crate::pipeline::choose_geom_k`]'s k-nearest fits measure them (medians of
+    /// the plane fits' rms residual and of π r_k² / k; without its wider fits where those follow
+    /// the noise), from the fine graph's rows instead of a new search: a symmetric k-NN graph's
+    /// row holds the node's k nearest. Sampled at every
     /// ⌈N / 20000⌉-th node; `None` when no sampled row has k neighbours.
     pub fn from_graph(
         (offsets, cols): (&[usize], &[u32]),
