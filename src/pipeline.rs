@@ -101,7 +101,8 @@ pub struct ScaleReport {
     /// How that neighbourhood is gathered: 0 for the `geom_k` nearest neighbours, else this many
     /// hops of the fine graph (`geom_k` above [`HOPS_ABOVE`]).
     pub hops: usize,
-    /// Points the estimate was made on.
+    /// Points the estimate was made on (h̄², and σ̂ at 20 neighbours; wider fits use every fourth
+    /// of them).
     pub sampled: usize,
     /// The neighbours σ̂ was fitted over ([`NOISE_KS`], [`NOISE_FIT_RATIO`]).
     pub noise_k: usize,
@@ -160,10 +161,10 @@ pub fn choose_geom_k(xyz: &[Vec3], index: &KnnIndex, feature_radius: f64, k: usi
         let m = v.len() / 2;
         *v.select_nth_unstable_by(m, f64::total_cmp).1
     };
-    // Each fit's rms residual, and that over the distance to its farthest neighbour; the first
-    // size (all of `sample`) also gives the areas.
-    let fit = |queries: &[u32], kq: usize, area: &mut Vec<f64>| -> (Vec<f64>, Vec<f64>) {
-        let (mut noise, mut ratio) = (Vec::new(), Vec::new());
+    // Each fit's rms residual, that over the distance to its farthest neighbour, and its area
+    // per point π r_k² / k (read from the 20-neighbour fits only).
+    let fit = |queries: &[u32], kq: usize| {
+        let (mut noise, mut ratio, mut area) = (Vec::new(), Vec::new(), Vec::new());
         index.knn_blocks_of(xyz, queries, kq, |block| {
             for r in 0..block.len {
                 let (idx, d2) = block.row(r);
@@ -172,19 +173,16 @@ pub fn choose_geom_k(xyz: &[Vec3], index: &KnnIndex, feature_radius: f64, k: usi
                 }
                 let i = queries[block.start + r] as usize;
                 if let Some(res) = geometry::points::plane_residual(xyz, i, idx) {
+                    let far2 = f64::from(d2[kq - 1]);
                     noise.push(res);
-                    let far = f64::from(d2[kq - 1]).sqrt();
-                    ratio.push(if far > 0.0 { res / far } else { 0.0 });
-                    if kq == NOISE_KS[0] {
-                        area.push(std::f64::consts::PI * d2[kq - 1] as f64 / kq as f64);
-                    }
+                    ratio.push(if far2 > 0.0 { res / far2.sqrt() } else { 0.0 });
+                    area.push(std::f64::consts::PI * far2 / kq as f64);
                 }
             }
         });
-        (noise, ratio)
+        (noise, ratio, area)
     };
-    let mut area = Vec::with_capacity(sample.len());
-    let (mut noise, mut ratio) = fit(&sample, NOISE_KS[0], &mut area);
+    let (mut noise, mut ratio, mut area) = fit(&sample, NOISE_KS[0]);
     let sampled = noise.len();
     let mut noise_k = NOISE_KS[0];
     let wider: Vec<u32> = sample.iter().copied().step_by(4).collect();
@@ -192,7 +190,7 @@ pub fn choose_geom_k(xyz: &[Vec3], index: &KnnIndex, feature_radius: f64, k: usi
         if median(&mut ratio) <= NOISE_FIT_RATIO || n <= kq {
             break;
         }
-        (noise, ratio) = fit(&wider, kq, &mut area);
+        (noise, ratio, _) = fit(&wider, kq);
         noise_k = kq;
     }
     let (sigma, h2) = (median(&mut noise), median(&mut area));
