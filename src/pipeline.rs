@@ -85,10 +85,13 @@ pub const HOPS_ABOVE: usize = 40;
 /// The bounding-box diagonal over which [`FeaturesConfig::feature_radius`] defaults to a sixth.
 pub const FEATURE_RADIUS_OF_DIAGONAL: f64 = 1.0 / 6.0;
 
-/// What the data-driven choice of k_geom measured (ALGORITHM.md §13).
+/// The scale of a k-NN graph's points and the k_geom the data-driven rule picks from it
+/// (ALGORITHM.md §13), measured for every k-NN graph: under `--geom-k auto` the rule's choice is
+/// the neighbourhood used, and `segment`'s boundary refit reads σ̂ and h̄² either way.
 #[derive(Debug, Clone, Copy, Default, serde::Serialize)]
 pub struct ScaleReport {
-    /// σ̂: median rms residual of the k = 20 plane fits (absolute units), on a subsample.
+    /// σ̂: median rms residual of the plane fits over `noise_k` neighbours (absolute units), on a
+    /// subsample.
     pub noise: f64,
     /// h̄²: median area per point, π r₂₀² / 20.
     pub area_per_point: f64,
@@ -96,10 +99,11 @@ pub struct ScaleReport {
     pub feature_radius: f64,
     /// ⌈π σ̂ R / h̄²⌉ before clamping.
     pub rule: f64,
-    /// The k_geom used: the rule clamped to [20, [`GEOM_K_MAX`]].
+    /// The rule clamped to [20, [`GEOM_K_MAX`]]: the k_geom used under `--geom-k auto`.
     pub geom_k: usize,
     /// How that neighbourhood is gathered: 0 for the `geom_k` nearest neighbours, else this many
-    /// hops of the fine graph (`geom_k` above [`HOPS_ABOVE`]).
+    /// hops of the fine graph (`geom_k` above [`HOPS_ABOVE`]). A fixed `--geom-k` is always its
+    /// nearest neighbours.
     pub hops: usize,
     /// Points the estimate was made on (h̄², and σ̂ at 20 neighbours; wider fits use every fourth
     /// of them).
@@ -312,7 +316,8 @@ pub struct FeaturesReport {
     pub normal_orientation: &'static str,
     /// The geometry neighbourhood used (k-NN graphs; 0 for meshes).
     pub geom_k: usize,
-    /// The data-driven choice of k_geom, when asked for.
+    /// The scale measured on k-NN graphs (σ̂, h̄²) and the k_geom the data-driven rule picks from
+    /// it, which `geom_k` is under `--geom-k auto`; absent for meshes.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub scale: Option<ScaleReport>,
     /// Per-stage wall-clock times.
@@ -448,17 +453,24 @@ fn features_with(
             let index = KnnIndex::build(&xyz);
             laps.lap("index");
             let k = config.k;
-            if config.geom_k_auto {
-                let radius = config.feature_radius.unwrap_or_else(|| {
-                    let [lo, hi] = cloud.bounds.unwrap_or_default();
-                    let d: f64 = (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum();
-                    d.sqrt() * FEATURE_RADIUS_OF_DIAGONAL
-                });
-                scale = Some(choose_geom_k(&xyz, &index, radius, k));
-                laps.lap("scale");
-            }
-            let kg = scale.map_or(config.geom_k, |s| s.geom_k);
-            let hops = scale.map_or(0, |s| s.hops);
+            // Measured with a fixed k_geom too: `segment`'s boundary refit reads σ̂ and h̄² from
+            // it, and the report says what `auto` would choose. The refit read them from the
+            // graph's own rows before, whose σ̂ is the 20-nearest one, low on dense noisy scans:
+            // with `--geom-k 160` or `--k 15` on three issue-4 scenes at 400k–1M points and 0.3%
+            // noise it now scores 0.002–0.009 ARI higher.
+            let radius = config.feature_radius.unwrap_or_else(|| {
+                let [lo, hi] = cloud.bounds.unwrap_or_default();
+                let d: f64 = (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum();
+                d.sqrt() * FEATURE_RADIUS_OF_DIAGONAL
+            });
+            let measured = choose_geom_k(&xyz, &index, radius, k);
+            scale = Some(measured);
+            laps.lap("scale");
+            let (kg, hops) = if config.geom_k_auto {
+                (measured.geom_k, measured.hops)
+            } else {
+                (config.geom_k, 0)
+            };
             // With hops, the query serves the graph alone.
             let kmax = if hops > 0 { k } else { k.max(kg) };
             let mut knn = vec![u32::MAX; n * k];
@@ -566,10 +578,10 @@ fn features_with(
             _ if geometry.oriented => "propagated",
             _ => "unoriented",
         },
-        geom_k: if mode == GraphMode::Mesh {
-            0
-        } else {
-            scale.map_or(config.geom_k, |s| s.geom_k)
+        geom_k: match (mode, scale) {
+            (GraphMode::Mesh, _) => 0,
+            (_, Some(s)) if config.geom_k_auto => s.geom_k,
+            _ => config.geom_k,
         },
         scale,
         timings: laps.timings,
@@ -1031,18 +1043,16 @@ pub fn segment(
         {
             let l0 = &pyramid.levels[0];
             let graph = (&l0.coupling.offsets[..], &l0.coupling.cols[..]);
-            // `--geom-k auto` measured the scale already: h̄² from the 20 nearest (the graph's
-            // rows at the default k), σ̂ from them or, where they follow the noise, from more
-            // (`choose_geom_k`). Otherwise both are read from the graph's rows.
-            let scale = match features.report.scale {
-                Some(s) if config.features.k == 20 => Some(crate::extract::refit::Scale {
+            // The scale `features` measured (`choose_geom_k`, at any k and k_geom): h̄² from the
+            // 20 nearest, σ̂ from them or, where they follow the noise, from more.
+            let scale = features
+                .report
+                .scale
+                .filter(|s| s.sampled > 0 && s.noise > 0.0)
+                .map(|s| crate::extract::refit::Scale {
                     noise: s.noise,
                     area_per_point: s.area_per_point,
-                }),
-                _ => {
-                    crate::extract::refit::Scale::from_graph(graph, &l0.centroid, config.features.k)
-                }
-            };
+                });
             match scale {
                 Some(scale) => {
                     let mut moved_labels: Vec<u64> = label.iter().map(|&l| l as u64).collect();

@@ -1438,3 +1438,31 @@ fn boundaries_refitted_to_the_surfaces_give_the_parts_their_feet_back() {
         "without: ARI {ari}, parts 1 / 5 {one} / {five}"
     );
 }
+
+#[test]
+fn the_boundary_refit_reads_the_noise_measured_at_any_neighbourhood() {
+    // Layout 1 at 100k points, noise 0.3% of its diagonal (σ 0.0156): the 20 nearest span about
+    // three σ, so plane fits over them follow the noise. With a fixed --geom-k or another --k the
+    // refit read σ̂ from the graph's own rows until 2026-12-21: 0.81 σ with --geom-k 40, 0.73 σ
+    // at k 15. It now reads the scale `features` measures for every k-NN graph, which fits more
+    // neighbours where the 20 nearest follow the noise (`pipeline::NOISE_FIT_RATIO`).
+    let parts = synthetic::random_layout(1);
+    let sigma = 0.003 * synthetic::scene_diagonal(&parts);
+    let (_, cloud) = grid_scene(&parts, 100_000, 0.003, 1.0, 1);
+    let mut fixed = SegmentConfig::default();
+    fixed.features.geom_k_auto = false;
+    fixed.features.geom_k = 40;
+    let mut k15 = SegmentConfig::default();
+    k15.features.k = 15;
+    for (name, config) in [("--geom-k 40", fixed), ("--k 15", k15)] {
+        let seg = segment(&cloud, &config, &NoProgress);
+        let scale = seg.features.report.scale.expect("a scale report");
+        let refit = seg.refit.expect("the refit ran");
+        assert_eq!(refit.noise, scale.noise, "{name}");
+        assert!(
+            (0.9..1.1).contains(&(refit.noise / sigma)),
+            "{name}: σ̂ {} against σ {sigma}",
+            refit.noise
+        );
+    }
+}

@@ -114,59 +114,14 @@ impl Default for Refit {
     }
 }
 
-/// The scene's scale, as the pipeline measured it: σ̂ (absolute) and the area per point h̄².
+/// The scene's scale, as the pipeline measured it (`pipeline::choose_geom_k`): σ̂ (absolute) and
+/// the area per point h̄².
 #[derive(Debug, Clone, Copy)]
 pub struct Scale {
     /// The noise σ̂.
     pub noise: f64,
     /// The area per point h̄².
     pub area_per_point: f64,
-}
-
-impl Scale {
-    /// σ̂ and h̄² as [`crate::pipeline::choose_geom_k`]'s k-nearest fits measure them (medians of
-    /// the plane fits' rms residual and of π r_k² / k; without its wider fits where those follow
-    /// the noise), from the fine graph's rows instead of a new search: a symmetric k-NN graph's
-    /// row holds the node's k nearest. Sampled at every
-    /// ⌈N / 20000⌉-th node; `None` when no sampled row has k neighbours.
-    pub fn from_graph(
-        (offsets, cols): (&[usize], &[u32]),
-        xyz: &[Vec3],
-        k: usize,
-    ) -> Option<Scale> {
-        let n = offsets.len().saturating_sub(1);
-        let stride = n.div_ceil(20_000).max(1);
-        let k = k.max(3);
-        let sampled: Vec<(f64, f64)> = (0..n)
-            .into_par_iter()
-            .step_by(stride)
-            .filter_map(|i| {
-                let mut near: Vec<(f32, u32)> = cols[offsets[i]..offsets[i + 1]]
-                    .iter()
-                    .map(|&j| (crate::math::dist2(xyz[i], xyz[j as usize]), j))
-                    .collect();
-                if near.len() < k {
-                    return None;
-                }
-                near.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-                let d2 = f64::from(near[k - 1].0);
-                let idx: Vec<u32> = near[..k].iter().map(|e| e.1).collect();
-                let res = crate::geometry::points::plane_residual(xyz, i, &idx)?;
-                Some((res, std::f64::consts::PI * d2 / k as f64))
-            })
-            .collect();
-        if sampled.is_empty() {
-            return None;
-        }
-        let median = |mut v: Vec<f64>| {
-            let m = v.len() / 2;
-            *v.select_nth_unstable_by(m, f64::total_cmp).1
-        };
-        Some(Scale {
-            noise: median(sampled.iter().map(|s| s.0).collect()),
-            area_per_point: median(sampled.iter().map(|s| s.1).collect()),
-        })
-    }
 }
 
 /// A quadric height field z = c·(a², ab, b², a, b, 1) over a frame (origin, tangents t1, t2,
