@@ -878,14 +878,16 @@ pub fn segment(
     let interp_t = pyramid.transposes(candidates.iter().map(|c| c.level).max().unwrap_or(0));
     let total = pyramid.levels[0].total_area();
     let delta2 = 1.0 - config.refine.delta;
+    let wanted: Vec<(usize, u32)> = candidates.iter().map(|c| (c.level, c.node)).collect();
     let refined: Vec<(detect::Candidate, Vec<(u32, f64)>)> = candidates
-        .par_iter()
-        .map(|c| {
-            (
-                *c,
-                refine::refine(&pyramid, &interp_t, c.level, c.node, &config.refine),
-            )
-        })
+        .iter()
+        .copied()
+        .zip(refine::refine_all(
+            &pyramid,
+            &interp_t,
+            &wanted,
+            &config.refine,
+        ))
         .collect();
     // The normals, wherever the pyramid left them (it moves them in when a factor reads them).
     let normals = if features.geometry.normals.is_empty() {

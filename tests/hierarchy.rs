@@ -265,6 +265,44 @@ fn pyramid(n: usize, rescale: Rescale, degree_cap: f64) -> (Pyramid, hagg::pipel
 }
 
 #[test]
+fn refining_many_candidates_on_shared_arrays_gives_each_its_own_indicator() {
+    // `refine_all` keeps one dense array per thread for all its candidates: every candidate must
+    // come out as refined alone, whatever ran before it on the thread (1 and 2 threads).
+    use hagg::extract::refine::{refine, refine_all, RefineParams};
+    let (p, _) = pyramid(20_000, Rescale::default_factors(1.0, 1.0), 64.0);
+    let interp_t = p.transposes(p.top());
+    let wanted: Vec<(usize, u32)> = (1..=p.top())
+        .flat_map(|s| {
+            let n = p.levels[s].len() as u32;
+            [(s, 0), (s, n / 2), (s, n - 1)]
+        })
+        .collect();
+    let params = RefineParams::default();
+    let alone: Vec<Vec<(u32, f64)>> = wanted
+        .iter()
+        .map(|&(s, k)| refine(&p, &interp_t, s, k, &params))
+        .collect();
+    assert!(
+        alone.iter().any(|u| u.iter().any(|e| e.1 < 1.0)),
+        "no fuzzy band"
+    );
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a pool");
+        let all = pool.install(|| refine_all(&p, &interp_t, &wanted, &params));
+        assert_eq!(all.len(), alone.len());
+        for ((u, v), at) in all.iter().zip(&alone).zip(&wanted) {
+            let bits = |u: &[(u32, f64)]| -> Vec<(u32, u64)> {
+                u.iter().map(|e| (e.0, e.1.to_bits())).collect()
+            };
+            assert_eq!(bits(u), bits(v), "{threads} threads, candidate {at:?}");
+        }
+    }
+}
+
+#[test]
 fn the_angle_table_made_beside_the_orientation_gives_the_same_weights() {
     // `segment` computes the normals' angles while the orientation runs, from the normals
     // before it, and picks each edge's by the sign of the oriented dot product: the same ω to
