@@ -130,16 +130,9 @@ impl SparseRows {
 }
 
 /// Sums the values of equal indices in `entries` (a sparse vector in any order, in which the
-/// summation order per index is the order given); returns it sorted by index. Stable sort: the
-/// result is a deterministic function of the input sequence.
-pub fn merge_sparse(mut entries: Vec<(u32, f64)>) -> Vec<(u32, f64)> {
-    let mut out = Vec::with_capacity(entries.len());
-    merge_sparse_into(&mut entries, &mut out);
-    out
-}
-
-/// [`merge_sparse`] without allocating: sorts `entries` in place and appends the merged vector
-/// to `out`.
+/// summation order per index is the order given), sorted by index in place (a stable sort, so
+/// the result is a deterministic function of the input sequence), and appends the merged
+/// vector to `out`.
 pub fn merge_sparse_into(entries: &mut [(u32, f64)], out: &mut Vec<(u32, f64)>) {
     entries.sort_by_key(|e| e.0);
     let start = out.len();
