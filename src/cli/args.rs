@@ -131,8 +131,10 @@ pub struct FeaturesArgs {
     /// or 320 neighbours where the 20 nearest are too few to tell it from the surface). Up to 40
     /// they are the nearest neighbours; beyond, the points within ⌈√(k_geom/k)⌉ steps of the
     /// graph (weighted by the paths that reach them), which costs less than a larger query. A
-    /// number K always means the K nearest. Larger neighbourhoods smooth noise away but blur thin
-    /// parts and sharp edges; separate from --k.
+    /// number K always means the K nearest; the report's `scale` still says what `auto` would
+    /// choose, and `segment`'s boundary refit (--refit-sweeps) reads the noise measured there.
+    /// Larger neighbourhoods smooth noise away but blur thin parts and sharp edges; separate
+    /// from --k.
     #[arg(long, default_value = "auto", value_name = "K|auto", value_parser = parse_geom_k)]
     pub geom_k: GeomK,
     /// With --geom-k auto: the radius of the smallest rounded part that must stand out, in the
