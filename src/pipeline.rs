@@ -424,6 +424,8 @@ fn features_with(
     laps.lap("sort");
     let n = xyz.len();
     let mut scale: Option<ScaleReport> = None;
+    // The k_geom used (k-NN graphs; 0 for meshes).
+    let mut geom_k = 0;
     let mut angles = None;
     let (graph, geometry, mesh_diag, median_spacing) = match mode {
         GraphMode::Mesh => {
@@ -471,6 +473,7 @@ fn features_with(
             } else {
                 (config.geom_k, 0)
             };
+            geom_k = kg;
             // With hops, the query serves the graph alone.
             let kmax = if hops > 0 { k } else { k.max(kg) };
             let mut knn = vec![u32::MAX; n * k];
@@ -578,11 +581,7 @@ fn features_with(
             _ if geometry.oriented => "propagated",
             _ => "unoriented",
         },
-        geom_k: match (mode, scale) {
-            (GraphMode::Mesh, _) => 0,
-            (_, Some(s)) if config.geom_k_auto => s.geom_k,
-            _ => config.geom_k,
-        },
+        geom_k,
         scale,
         timings: laps.timings,
     };
@@ -1047,14 +1046,10 @@ pub fn segment(
             let graph = (&l0.coupling.offsets[..], &l0.coupling.cols[..]);
             // The scale `features` measured (`choose_geom_k`, at any k and k_geom): h̄² from the
             // 20 nearest, σ̂ from them or, where they follow the noise, from more.
-            let scale = features
-                .report
-                .scale
-                .filter(|s| s.sampled > 0 && s.noise > 0.0)
-                .map(|s| crate::extract::refit::Scale {
-                    noise: s.noise,
-                    area_per_point: s.area_per_point,
-                });
+            let scale = features.report.scale.map(|s| crate::extract::refit::Scale {
+                noise: s.noise,
+                area_per_point: s.area_per_point,
+            });
             match scale {
                 Some(scale) => {
                     let mut moved_labels: Vec<u64> = label.iter().map(|&l| l as u64).collect();

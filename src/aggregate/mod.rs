@@ -470,30 +470,27 @@ mod tests {
             panic!("counts dropped")
         };
         assert_eq!(counts.len(), level.coupling.nnz());
-        let mut dropped = 0;
-        for k in 0..before.len() {
-            let (cols, vals) = before.coupling.row(k);
-            let span = before.coupling.offsets[k];
-            let expect: Vec<(u32, u32, u32)> = cols
-                .iter()
-                .zip(vals)
-                .enumerate()
-                .filter(|&(_, (&l, &v))| {
-                    let v = f64::from(v);
-                    v >= 1e-3 * degree[k] && v >= 1e-3 * degree[l as usize]
-                })
-                .map(|(e, (&l, &v))| (l, v.to_bits(), old_counts[span + e].to_bits()))
-                .collect();
-            dropped += cols.len() - expect.len();
+        // A row's entries as (column, value bits, count bits).
+        let entries = |level: &Level, counts: &[f32], k: usize| -> Vec<(u32, u32, u32)> {
             let (cols, vals) = level.coupling.row(k);
             let at = level.coupling.offsets[k];
-            let got: Vec<(u32, u32, u32)> = cols
+            (0..cols.len())
+                .map(|e| (cols[e], vals[e].to_bits(), counts[at + e].to_bits()))
+                .collect()
+        };
+        let mut dropped = 0;
+        for k in 0..before.len() {
+            let all = entries(&before, old_counts, k);
+            let expect: Vec<(u32, u32, u32)> = all
                 .iter()
-                .zip(vals)
-                .enumerate()
-                .map(|(e, (&l, &v))| (l, v.to_bits(), counts[at + e].to_bits()))
+                .copied()
+                .filter(|&(l, v, _)| {
+                    let v = f64::from(f32::from_bits(v));
+                    v >= 1e-3 * degree[k] && v >= 1e-3 * degree[l as usize]
+                })
                 .collect();
-            assert_eq!(got, expect, "row {k}");
+            dropped += all.len() - expect.len();
+            assert_eq!(entries(&level, counts, k), expect, "row {k}");
         }
         assert!(dropped > 0, "the cap dropped nothing");
         assert_eq!(level.coupling.cols.capacity(), level.coupling.nnz());
