@@ -874,19 +874,13 @@ pub fn segment(
     let mut pyramid = Pyramid::build_from(fine, &pyramid_config);
     laps.lap("pyramid");
     let candidates = detect::detect(&pyramid, &detect_params);
-    let interp_t = pyramid.transposes(candidates.iter().map(|c| c.level).max().unwrap_or(0));
     let total = pyramid.levels[0].total_area();
     let delta2 = 1.0 - config.refine.delta;
     let wanted: Vec<(usize, u32)> = candidates.iter().map(|c| (c.level, c.node)).collect();
     let refined: Vec<(detect::Candidate, Vec<(u32, f64)>)> = candidates
         .iter()
         .copied()
-        .zip(refine::refine_all(
-            &pyramid,
-            &interp_t,
-            &wanted,
-            &config.refine,
-        ))
+        .zip(refine::refine_all(&pyramid, &wanted, &config.refine))
         .collect();
     // The normals, wherever the pyramid left them (it moves them in when a factor reads them).
     let normals = if features.geometry.normals.is_empty() {
@@ -972,7 +966,6 @@ pub fn segment(
         );
         drop_features(&mut found, &mut found_masks, &faces);
     }
-    drop(interp_t);
     laps.lap("detect+refine");
     // `label` with connected rest pieces or planes reads the fine graph, the couplings' last
     // use; the other outputs need P only.

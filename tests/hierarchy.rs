@@ -270,7 +270,6 @@ fn refining_many_candidates_on_shared_arrays_gives_each_its_own_indicator() {
     // come out as refined alone, whatever ran before it on the thread (1 and 2 threads).
     use hagg::extract::refine::{refine, refine_all, RefineParams};
     let (p, _) = pyramid(20_000, Rescale::default_factors(1.0, 1.0), 64.0);
-    let interp_t = p.transposes(p.top());
     let wanted: Vec<(usize, u32)> = (1..=p.top())
         .flat_map(|s| {
             let n = p.levels[s].len() as u32;
@@ -280,7 +279,7 @@ fn refining_many_candidates_on_shared_arrays_gives_each_its_own_indicator() {
     let params = RefineParams::default();
     let alone: Vec<Vec<(u32, f64)>> = wanted
         .iter()
-        .map(|&(s, k)| refine(&p, &interp_t, s, k, &params))
+        .map(|&(s, k)| refine(&p, s, k, &params))
         .collect();
     assert!(
         alone.iter().any(|u| u.iter().any(|e| e.1 < 1.0)),
@@ -291,13 +290,46 @@ fn refining_many_candidates_on_shared_arrays_gives_each_its_own_indicator() {
             .num_threads(threads)
             .build()
             .expect("a pool");
-        let all = pool.install(|| refine_all(&p, &interp_t, &wanted, &params));
+        let all = pool.install(|| refine_all(&p, &wanted, &params));
         assert_eq!(all.len(), alone.len());
         for ((u, v), at) in all.iter().zip(&alone).zip(&wanted) {
             let bits = |u: &[(u32, f64)]| -> Vec<(u32, u64)> {
                 u.iter().map(|e| (e.0, e.1.to_bits())).collect()
             };
             assert_eq!(bits(u), bits(v), "{threads} threads, candidate {at:?}");
+        }
+    }
+}
+
+#[test]
+fn a_coarse_nodes_children_are_its_seed_and_the_seeds_neighbours() {
+    // Refinement finds the nodes P interpolates from a coarse node c among c's seed and the
+    // seed's neighbours, not through Pᵀ: that must be all of them, at every level, also where
+    // the degree cap pruned the level below (a cap of 8 prunes levels 1–5 here).
+    for cap in [64.0, 8.0] {
+        let (p, _) = pyramid(20_000, Rescale::default_factors(1.0, 1.0), cap);
+        assert!(p.top() >= 4, "{} levels", p.top());
+        if cap < 64.0 {
+            let pruned = p.reports.iter().filter(|r| r.pruned).count();
+            assert!(pruned >= 4, "{pruned} levels pruned: {:?}", p.reports);
+        }
+        for s in 0..p.top() {
+            let (interp, seeds) = (&p.interp[s], &p.seeds[s]);
+            let w = &p.levels[s].coupling;
+            let pt = interp.transpose(p.levels[s + 1].len());
+            assert_eq!(seeds.len(), p.levels[s + 1].len());
+            for (c, &seed) in seeds.iter().enumerate() {
+                let mut found: Vec<u32> = std::iter::once(&seed)
+                    .chain(w.row(seed as usize).0)
+                    .copied()
+                    .filter(|&i| interp.row(i as usize).0.contains(&(c as u32)))
+                    .collect();
+                found.sort_unstable();
+                let mut all = pt.row(c).0.to_vec();
+                all.sort_unstable();
+                assert_eq!(found, all, "cap {cap}, level {s}, coarse node {c}");
+                assert!(interp.row(seed as usize) == (&[c as u32][..], &[1.0][..]));
+            }
         }
     }
 }

@@ -78,6 +78,11 @@ pub struct Pyramid {
     pub levels: Vec<Level>,
     /// `interp[s]` = P^s, N_s × N_{s+1}.
     pub interp: Vec<SparseRows>,
+    /// `seeds[s][c]`: the level-s node that became node c of level s + 1. Every level-s node
+    /// that P^s interpolates from c is that seed or one of its neighbours on level s (§2.3
+    /// interpolates from seed neighbours only), which is how refinement finds a coarse node's
+    /// children without a transpose of P.
+    pub seeds: Vec<Vec<u32>>,
     /// Per-level measurements.
     pub reports: Vec<LevelReport>,
 }
@@ -145,6 +150,7 @@ impl Pyramid {
         let (lo, inv) = bounds(&fine.centroid);
         let mut levels = vec![fine];
         let mut interp = Vec::new();
+        let mut seeds = Vec::new();
         while levels.len() <= config.max_levels {
             let t = std::time::Instant::now();
             let cur = levels
@@ -168,6 +174,12 @@ impl Pyramid {
                 break;
             }
             let p = coarsen::interpolation(cur, &coarse_of, &config.coarsen);
+            let mut seed_of = vec![0u32; coarse];
+            for (i, &c) in coarse_of.iter().enumerate() {
+                if c != u32::MAX {
+                    seed_of[c as usize] = i as u32;
+                }
+            }
             let pt = p.transpose(coarse);
             let (area, m1, m2, centroid) = stats::coarse_moments(cur, &pt);
             let s = levels.len();
@@ -236,10 +248,12 @@ impl Pyramid {
             });
             levels.push(next);
             interp.push(p);
+            seeds.push(seed_of);
         }
         Pyramid {
             levels,
             interp,
+            seeds,
             reports,
         }
     }
@@ -247,16 +261,6 @@ impl Pyramid {
     /// The top level's index.
     pub fn top(&self) -> usize {
         self.levels.len() - 1
-    }
-
-    /// (P^s)ᵀ for s < `levels`, for top-down passes (refinement). The pyramid does not keep
-    /// them: they are the same entries as P, and at 1M points they cost 50 MB of the peak.
-    pub fn transposes(&self, levels: usize) -> Vec<SparseRows> {
-        self.interp[..levels.min(self.interp.len())]
-            .par_iter()
-            .enumerate()
-            .map(|(s, p)| p.transpose(self.levels[s + 1].len()))
-            .collect()
     }
 
     /// Drops every level's couplings and counts (after refinement, which is their last use);

@@ -37,18 +37,16 @@ impl Default for RefineParams {
 }
 
 /// The refined indicator of aggregate `node` at `level` on the finest level: sorted
-/// `(point, u)` with u > 0. `interp_t[s]` is (P^s)ᵀ for every s < `level`
-/// ([`Pyramid::transposes`]).
+/// `(point, u)` with u > 0.
 ///
 /// Complexity: O(|support| · degree) per level.
 pub fn refine(
     pyramid: &Pyramid,
-    interp_t: &[crate::aggregate::level::SparseRows],
     level: usize,
     node: u32,
     params: &RefineParams,
 ) -> Vec<(u32, f64)> {
-    refine_with(pyramid, interp_t, (level, node), params, &mut Vec::new())
+    refine_with(pyramid, (level, node), params, &mut Vec::new())
 }
 
 /// [`refine`] for every `(level, node)` of `wanted`, in parallel, in order.
@@ -61,7 +59,6 @@ pub fn refine(
 /// indicators to the bit: each point's terms are added in the same order.
 pub fn refine_all(
     pyramid: &Pyramid,
-    interp_t: &[crate::aggregate::level::SparseRows],
     wanted: &[(usize, u32)],
     params: &RefineParams,
 ) -> Vec<Vec<(u32, f64)>> {
@@ -79,7 +76,7 @@ pub fn refine_all(
                 Some(d) => d,
                 None => &mut own,
             };
-            refine_with(pyramid, interp_t, at, params, dense)
+            refine_with(pyramid, at, params, dense)
         })
         .collect()
 }
@@ -87,7 +84,6 @@ pub fn refine_all(
 /// [`refine`] with `dense`, u over a level's nodes: NaN where absent, on entry and on return.
 fn refine_with(
     pyramid: &Pyramid,
-    interp_t: &[crate::aggregate::level::SparseRows],
     (level, node): (usize, u32),
     params: &RefineParams,
     dense: &mut Vec<f64>,
@@ -105,16 +101,26 @@ fn refine_with(
     let mut u: Vec<(u32, f64)> = vec![(node, 1.0)];
     let mut support: Vec<u32> = Vec::new();
     for s in (1..=level).rev() {
-        let pt = &interp_t[s - 1];
+        let (p, seeds) = (&pyramid.interp[s - 1], &pyramid.seeds[s - 1]);
+        let w = &pyramid.levels[s - 1].coupling;
         let n = pyramid.levels[s - 1].len();
         if dense.len() < n {
             dense.resize(n, f64::NAN);
         }
-        // u on level s − 1: Σ_c p_ic u_c, each point's terms summed in the order they come.
+        // u on level s − 1: Σ_c p_ic u_c, each point's terms summed in ascending c. The nodes
+        // that c interpolates to are its seed and some of the seed's neighbours; their rows
+        // of P are short (about 4 entries at 1M points). Through Pᵀ instead, the transposes
+        // of every level below the highest candidate cost 71 MB of `segment`'s peak on the
+        // 8-part scene at 1M points (0.1% noise, falloff 10), where they set it (690 MB).
         support.clear();
         for &(c, v) in &u {
-            let (children, p) = pt.row(c as usize);
-            for (&i, &pv) in children.iter().zip(p) {
+            let seed = seeds[c as usize];
+            for &i in std::iter::once(&seed).chain(w.row(seed as usize).0) {
+                let (cs, ps) = p.row(i as usize);
+                let Some(k) = cs.iter().position(|&x| x == c) else {
+                    continue;
+                };
+                let pv = ps[k];
                 let x = &mut dense[i as usize];
                 if x.is_nan() {
                     *x = pv * v;
@@ -136,7 +142,6 @@ fn refine_with(
                 v >= d1 && v <= d2
             })
             .collect();
-        let w = &pyramid.levels[s - 1].coupling;
         for _ in 0..params.sweeps {
             for &i in &band {
                 let (js, ws) = w.row(i as usize);
