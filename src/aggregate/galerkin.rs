@@ -6,8 +6,9 @@
 //!    step 1  A_i = Σ_j w̃_ij P_j   for the chunk's children i, columns ≥ first only
 //!    step 2  C_k = Σ_i p_ik A_i    diagonal and upper triangle (l ≥ k), summed in f64; each
 //!                                  coupling times the rescale φ(k, l), then rounded to f32
-//!  batches of chunks are appended in order to one upper-triangle buffer, which is then expanded
-//!  in place to full rows [mirrored lower | upper]: no second copy of the level is ever resident
+//!  batches of chunks are appended in order to one upper-triangle buffer, pruned in place where
+//!  the degree cap applies, then expanded in place to full rows [mirrored lower | upper]: no
+//!  second copy of the level is ever resident, nor the unpruned level whole
 //! ```
 
 use super::level::{EntryCounts, Level, SparseRows};
@@ -24,6 +25,8 @@ pub struct CoarseGraph {
     pub internal: Vec<f64>,
     /// Diagonal of the count product.
     pub count_internal: Vec<f64>,
+    /// Whether the degree cap pruned the couplings ([`galerkin`]'s `degree_cap`).
+    pub pruned: bool,
 }
 
 /// The upper-triangle rows of one chunk, flat: `lens[r]` is the running entry count after row r.
@@ -91,7 +94,9 @@ impl Scratch {
 /// - `p`: N_s × N_{s+1}; `pt`: its transpose (consumed: freed before the assembly);
 ///   `coarse`: N_{s+1}; `phi`: the rescale φ(k, l) of §3.2 that multiplies each off-diagonal
 ///   coupling before it is stored (`None`: none), as
-///   [`Rescale::factor`](super::stats::Rescale::factor) gives it.
+///   [`Rescale::factor`](super::stats::Rescale::factor) gives it; `degree_cap`: where the
+///   coarse level's mean degree would exceed it, §2.4's cap drops the couplings below 1e-3 of
+///   either end's degree (`pruned`), before the rows are made full (0 disables it).
 ///
 /// # Complexity
 /// Two sparse products per chunk of coarse rows, O(E·|P| + nnz(P)·|A|), linear in N for bounded
@@ -103,12 +108,15 @@ impl Scratch {
 /// # Memory
 /// The output once (cols u32, coupling f32, count f32: 12 B per entry), plus per thread one
 /// array over the coarse nodes, one over the fine nodes (4 B a node each) and one chunk's rows.
+/// Where the cap prunes, the unpruned upper triangle (half the unpruned level) and then the
+/// pruned level: the unpruned level is never made whole.
 pub fn galerkin<F: Fn(usize, usize) -> f64 + Sync>(
     level: &Level,
     p: &SparseRows,
     pt: SparseRows,
     coarse: usize,
     phi: Option<&F>,
+    degree_cap: f64,
 ) -> CoarseGraph {
     let fine = level.len();
     let threads = rayon::current_num_threads().max(1);
@@ -166,7 +174,63 @@ pub fn galerkin<F: Fn(usize, usize) -> f64 + Sync>(
     drop(outs);
     // Pᵀ's last use: free it before the assembly, the step's memory peak.
     drop(pt);
-    expand_symmetric(coarse, up)
+    let pruned =
+        degree_cap > 0.0 && (2 * up.cols.len()) as f64 / coarse.max(1) as f64 > degree_cap && {
+            prune_upper(&mut up);
+            true
+        };
+    CoarseGraph {
+        pruned,
+        ..expand_symmetric(coarse, up)
+    }
+}
+
+/// §2.4's degree cap on the upper triangle: drops the couplings below 1e-3 of either end's
+/// degree, the sum of its full row. Both triangles hold the same bits, so pruning the upper
+/// one and then mirroring it gives exactly the full rows pruned, with each degree summed as
+/// [`Level::cut`] sums the full row (ascending column: the lower part, then the upper).
+///
+/// Until 2026-12-21 the cap pruned the full level after this function made it: on the 8-part
+/// scene at 1M points and 0.3% noise (falloff 10, seed 1) level 2's unpruned full rows (mean
+/// degree 74, pruned 36) set `segment`'s peak RSS, 731 MB.
+///
+/// O(nnz), serial: two passes over the entries.
+fn prune_upper(up: &mut ChunkRows) {
+    let n = up.lens.len();
+    let start = |lens: &[usize], k: usize| if k == 0 { 0 } else { lens[k - 1] };
+    // lower[l]: Σ_{k<l} w_kl so far, in ascending k, as row l's full row begins.
+    let mut degree = vec![0f64; n];
+    for k in 0..n {
+        let mut d = degree[k];
+        for e in start(&up.lens, k)..up.lens[k] {
+            let x = f64::from(up.w[e]);
+            d += x;
+            degree[up.cols[e] as usize] += x;
+        }
+        degree[k] = d;
+    }
+    let mut at = 0;
+    let mut from = 0;
+    for k in 0..n {
+        let end = up.lens[k];
+        for e in from..end {
+            let x = f64::from(up.w[e]);
+            if x >= 1e-3 * degree[k] && x >= 1e-3 * degree[up.cols[e] as usize] {
+                up.cols[at] = up.cols[e];
+                up.w[at] = up.w[e];
+                up.c[at] = up.c[e];
+                at += 1;
+            }
+        }
+        from = end;
+        up.lens[k] = at;
+    }
+    up.cols.truncate(at);
+    up.cols.shrink_to_fit();
+    up.w.truncate(at);
+    up.w.shrink_to_fit();
+    up.c.truncate(at);
+    up.c.shrink_to_fit();
 }
 
 /// A row being accumulated: columns in first-touch order and their two sums (coupling, count),
@@ -528,6 +592,7 @@ fn expand_in_parts(n: usize, up: ChunkRows, parts: usize) -> CoarseGraph {
         count: c,
         internal: diag_w,
         count_internal: diag_c,
+        pruned: false,
     }
 }
 
@@ -571,6 +636,59 @@ mod tests {
             diag_w: up.diag_w.clone(),
             diag_c: up.diag_c.clone(),
         }
+    }
+
+    #[test]
+    fn the_degree_cap_keeps_exactly_the_full_rows_couplings_above_it_at_both_ends() {
+        // Pruning the upper triangle and then mirroring it must give the full rows filtered
+        // plainly: entry (k, l) kept when w ≥ 1e-3 of both rows' sums, each summed as
+        // `Level::cut` sums a full row; the same columns, value bits and count bits.
+        let mut dropped = 0;
+        for (n, seed) in [(0, 1), (1, 2), (2, 3), (57, 4), (300, 5), (2000, 6)] {
+            let mut up = random_upper(n, seed);
+            // Weights over six decades, so the cap drops some.
+            let mut x = seed;
+            for w in &mut up.w {
+                x = x
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                *w = 10f32.powf(-6.0 * (x >> 40) as f32 / (1u64 << 24) as f32);
+            }
+            let full = expand_in_parts(n, clone(&up), 3);
+            let degree: Vec<f64> = (0..n)
+                .map(|k| full.coupling.row(k).1.iter().map(|&v| f64::from(v)).sum())
+                .collect();
+            prune_upper(&mut up);
+            assert_eq!(up.cols.capacity(), up.cols.len());
+            let pruned = expand_in_parts(n, up, 3);
+            for k in 0..n {
+                let entries = |g: &CoarseGraph| -> Vec<(u32, u32, u32)> {
+                    let (s, e) = (g.coupling.offsets[k], g.coupling.offsets[k + 1]);
+                    (s..e)
+                        .map(|i| {
+                            (
+                                g.coupling.cols[i],
+                                g.coupling.vals[i].to_bits(),
+                                g.count[i].to_bits(),
+                            )
+                        })
+                        .collect()
+                };
+                let all = entries(&full);
+                let want: Vec<(u32, u32, u32)> = all
+                    .iter()
+                    .copied()
+                    .filter(|&(l, v, _)| {
+                        let v = f64::from(f32::from_bits(v));
+                        v >= 1e-3 * degree[k] && v >= 1e-3 * degree[l as usize]
+                    })
+                    .collect();
+                dropped += all.len() - want.len();
+                assert_eq!(entries(&pruned), want, "n {n} row {k}");
+            }
+            assert_eq!(pruned.internal, full.internal);
+        }
+        assert!(dropped > 0, "the cap dropped nothing");
     }
 
     #[test]

@@ -223,16 +223,13 @@ impl Pyramid {
             };
             let g = {
                 let phi = config.rescale.factor(&next, s);
-                galerkin::galerkin(cur, &p, pt, coarse, phi.as_ref())
+                galerkin::galerkin(cur, &p, pt, coarse, phi.as_ref(), config.degree_cap)
             };
+            let pruned = g.pruned;
             next.coupling = g.coupling;
             next.count = EntryCounts::Values(g.count);
             next.internal = g.internal;
             next.count_internal = g.count_internal;
-            let pruned = config.degree_cap > 0.0 && next.mean_degree() > config.degree_cap;
-            if pruned {
-                prune(&mut next);
-            }
             next.sum_counts();
             // The finer level's per-entry counts served their only purpose.
             if let Some(prev) = levels.last_mut() {
@@ -347,156 +344,4 @@ fn bounds(c: &[[f32; 3]]) -> ([f32; 3], f32) {
     }
     let ext = (0..3).map(|a| hi[a] - lo[a]).fold(0.0f32, f32::max);
     (lo, if ext > 0.0 { 1.0 / ext } else { 0.0 })
-}
-
-/// The degree cap of §2.4: drop couplings w_kl < 1e-3 · d_k in both directions.
-///
-/// In place and parallel over blocks of [`ROW_BLOCK`] rows: each block moves the entries it
-/// keeps to the front of its own range, then the blocks' runs move down in order to close the
-/// gaps, and the buffers shrink to what is kept. The same entries in the same order as the
-/// serial pass with a vector per row and a fresh copy of the level it replaced, which took
-/// 1.16 s of level 1's 2.6 s on layout 1 at 1M points and 0.3% noise, where levels 1 and 2
-/// are pruned (their mean degree is over 64); the 1M bumpy sphere's never are.
-fn prune(level: &mut Level) {
-    use crate::graph::{row_blocks_mut, ROW_BLOCK};
-    let n = level.len();
-    let degree: Vec<f64> = (0..n).into_par_iter().map(|k| level.cut(k)).collect();
-    let mut counts = match std::mem::take(&mut level.count) {
-        EntryCounts::Values(v) => v,
-        _ => vec![1.0; level.coupling.nnz()],
-    };
-    let SparseRows {
-        offsets,
-        cols,
-        vals,
-    } = &mut level.coupling;
-    let mut kept = vec![0usize; n];
-    row_blocks_mut(cols, offsets, ROW_BLOCK)
-        .into_par_iter()
-        .zip(row_blocks_mut(vals, offsets, ROW_BLOCK))
-        .zip(row_blocks_mut(&mut counts, offsets, ROW_BLOCK))
-        .zip(kept.par_chunks_mut(ROW_BLOCK))
-        .for_each(|((((first, c), (_, v)), (_, cn)), kept)| {
-            let base = offsets[first];
-            let mut at = 0;
-            for (r, kept) in kept.iter_mut().enumerate() {
-                let k = first + r;
-                let start = at;
-                // `at` never passes `e`: every entry is read before its place is written.
-                for e in offsets[k] - base..offsets[k + 1] - base {
-                    let x = f64::from(v[e]);
-                    if x >= 1e-3 * degree[k] && x >= 1e-3 * degree[c[e] as usize] {
-                        c[at] = c[e];
-                        v[at] = v[e];
-                        cn[at] = cn[e];
-                        at += 1;
-                    }
-                }
-                *kept = at - start;
-            }
-        });
-    let mut pruned = Vec::with_capacity(n + 1);
-    pruned.push(0usize);
-    for k in 0..n {
-        pruned.push(pruned[k] + kept[k]);
-    }
-    for first in (0..n).step_by(ROW_BLOCK) {
-        let end = (first + ROW_BLOCK).min(n);
-        let (from, to) = (offsets[first], pruned[first]);
-        let run = from..from + (pruned[end] - to);
-        cols.copy_within(run.clone(), to);
-        vals.copy_within(run.clone(), to);
-        counts.copy_within(run, to);
-    }
-    let m = pruned[n];
-    cols.truncate(m);
-    cols.shrink_to_fit();
-    vals.truncate(m);
-    vals.shrink_to_fit();
-    counts.truncate(m);
-    counts.shrink_to_fit();
-    *offsets = pruned;
-    level.count = EntryCounts::Values(counts);
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::synthetic::Rng;
-
-    /// A symmetric level of `n` nodes, about `degree` random neighbours each, with weights over
-    /// six decades (so the cap drops some) and a distinct count per entry.
-    fn random_level(n: usize, degree: usize, seed: u64) -> Level {
-        let mut rng = Rng::new(seed);
-        let mut pairs = std::collections::BTreeMap::new();
-        for k in 0..n {
-            for _ in 0..degree / 2 {
-                // Mostly near neighbours, as Morton-ordered coarse levels are.
-                let l = (k + 1 + rng.below(64)).min(n - 1);
-                if l != k {
-                    let w = 10f64.powf(-6.0 * rng.uniform()) as f32;
-                    pairs.insert((k.min(l), k.max(l)), (w, rng.uniform() as f32));
-                }
-            }
-        }
-        let mut rows: Vec<(Vec<u32>, Vec<f32>)> = vec![(Vec::new(), Vec::new()); n];
-        let mut counts: Vec<Vec<f32>> = vec![Vec::new(); n];
-        let mut full: Vec<(usize, usize, f32, f32)> = Vec::new();
-        for (&(a, b), &(w, c)) in &pairs {
-            full.push((a, b, w, c));
-            full.push((b, a, w, c));
-        }
-        full.sort_by_key(|e| (e.0, e.1));
-        for (k, l, w, c) in full {
-            rows[k].0.push(l as u32);
-            rows[k].1.push(w);
-            counts[k].push(c);
-        }
-        Level {
-            coupling: SparseRows::from_rows(rows),
-            count: EntryCounts::Values(counts.concat()),
-            m1: vec![0.0; n],
-            ..Default::default()
-        }
-    }
-
-    #[test]
-    fn prune_keeps_exactly_the_couplings_above_the_cap_at_both_ends() {
-        // 10,000 rows: three blocks of ROW_BLOCK rows, so runs move across block boundaries.
-        let mut level = random_level(10_000, 40, 3);
-        let before = level.clone();
-        let degree: Vec<f64> = (0..before.len()).map(|k| before.cut(k)).collect();
-        let EntryCounts::Values(old_counts) = &before.count else {
-            unreachable!()
-        };
-        prune(&mut level);
-        let EntryCounts::Values(counts) = &level.count else {
-            panic!("counts dropped")
-        };
-        assert_eq!(counts.len(), level.coupling.nnz());
-        // A row's entries as (column, value bits, count bits).
-        let entries = |level: &Level, counts: &[f32], k: usize| -> Vec<(u32, u32, u32)> {
-            let (cols, vals) = level.coupling.row(k);
-            let at = level.coupling.offsets[k];
-            (0..cols.len())
-                .map(|e| (cols[e], vals[e].to_bits(), counts[at + e].to_bits()))
-                .collect()
-        };
-        let mut dropped = 0;
-        for k in 0..before.len() {
-            let all = entries(&before, old_counts, k);
-            let expect: Vec<(u32, u32, u32)> = all
-                .iter()
-                .copied()
-                .filter(|&(l, v, _)| {
-                    let v = f64::from(f32::from_bits(v));
-                    v >= 1e-3 * degree[k] && v >= 1e-3 * degree[l as usize]
-                })
-                .collect();
-            dropped += all.len() - expect.len();
-            assert_eq!(entries(&level, counts, k), expect, "row {k}");
-        }
-        assert!(dropped > 0, "the cap dropped nothing");
-        assert_eq!(level.coupling.cols.capacity(), level.coupling.nnz());
-    }
 }
