@@ -381,6 +381,29 @@ pub struct HierarchyArgs {
     /// above --s2 it has no effect, nor with --planar.
     #[arg(long, default_value_t = CONCAVE_LARGE, allow_negative_numbers = true, value_name = "A")]
     pub concave_large: f64,
+    /// For a part that only --concave-large holds to the boundary test, the boundary also
+    /// counts as concave when at least this share of its edges bend concavely, whatever their
+    /// mean: where a sphere sinks into a box the normals in the wedge between them mix, and
+    /// under noise the mean bend can come out positive. Above 1: the mean alone.
+    #[arg(long, default_value_t = CONCAVE_SHARE, allow_negative_numbers = true, value_name = "S")]
+    pub concave_share: f64,
+    /// Where a part's refined boundary does not bend concavely, the boundary one ring of
+    /// neighbours further out still passes when it bends concavely by more than this (a mean
+    /// bend below minus this value): a refined mask can end on the inner edge of the band over
+    /// which the normals smear a crease. Bends lie in [-2, 2], so 2 or more turns it off.
+    #[arg(long, default_value_t = GROWN_BEND, allow_negative_numbers = true, value_name = "B")]
+    pub grown_bend: f64,
+    /// A part's refined mask may cover from this share of --s1 on, when its aggregate covers
+    /// --s1 itself: refinement trims a thin part's mask (a table's leg, 1.1% of its scene,
+    /// often had a mask just under 1%). 1: the mask must reach --s1 too.
+    #[arg(long, default_value_t = MASK_OF_S1, allow_negative_numbers = true, value_name = "F")]
+    pub mask_of_s1: f64,
+    /// A part nested in another this many times more salient (Γ), covering at least a quarter
+    /// of it and not bounded concavely, is a face of it and goes back to it (a thin slab's top
+    /// and bottom faces). 0 keeps such faces as parts; --planar, whose parts are faces, never
+    /// applies it.
+    #[arg(long, default_value_t = FACE_RATIO, allow_negative_numbers = true, value_name = "R")]
+    pub face_ratio: f64,
     /// τ_c: largest contrast Γᶜ (mean boundary coupling over mean internal coupling).
     #[arg(long, default_value_t = 0.30, allow_negative_numbers = true)]
     pub max_contrast: f64,
@@ -616,6 +639,14 @@ pub const PLANAR_MAX_ENERGY: f64 = 0.05;
 pub const CONCAVE_LARGE: f64 = crate::extract::detect::CONCAVE_LARGE_AREA;
 /// The default --concave-above.
 pub const CONCAVE_ABOVE: f64 = crate::extract::detect::CONCAVE_ABOVE;
+/// The default --concave-share.
+pub const CONCAVE_SHARE: f64 = crate::extract::detect::CONCAVE_SHARE;
+/// The default --grown-bend.
+pub const GROWN_BEND: f64 = crate::extract::detect::GROWN_BEND;
+/// The default --mask-of-s1.
+pub const MASK_OF_S1: f64 = crate::extract::detect::MASK_OF_S1;
+/// The default --face-ratio.
+pub const FACE_RATIO: f64 = crate::extract::detect::FACE_GAMMA_RATIO;
 
 /// `hagg segment`.
 #[derive(Debug, clap::Args)]

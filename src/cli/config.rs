@@ -243,6 +243,31 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
         (0.0..=1.0).contains(&h.concave_large),
         || format!("{} must lie in [0, 1]", h.concave_large),
     )?;
+    check(
+        "--concave-share",
+        h.concave_share >= 0.0 && h.concave_share.is_finite(),
+        || format!("{} must be a share, 0 or more", h.concave_share),
+    )?;
+    check(
+        "--grown-bend",
+        h.grown_bend >= 0.0 && h.grown_bend.is_finite(),
+        || {
+            format!(
+                "{} must be 0 or more (2 or more turns it off)",
+                h.grown_bend
+            )
+        },
+    )?;
+    check(
+        "--mask-of-s1",
+        h.mask_of_s1 > 0.0 && h.mask_of_s1 <= 1.0,
+        || format!("{} must lie in (0, 1]", h.mask_of_s1),
+    )?;
+    check(
+        "--face-ratio",
+        h.face_ratio == 0.0 || (h.face_ratio >= 1.0 && h.face_ratio.is_finite()),
+        || format!("{} must be 0 (off) or at least 1", h.face_ratio),
+    )?;
     check("--s2", h.s2 > 0.0 && h.s2 <= 1.0, || {
         format!("{} must lie in (0, 1]", h.s2)
     })?;
@@ -422,11 +447,11 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             // Off with --planar, whose parts are faces.
             concave_large: (!h.planar && h.concave_large < h.s2)
                 .then_some((h.concave_large, detect::CONCAVE_LARGE_ABOVE)),
-            concave_share: detect::CONCAVE_SHARE,
-            mask_of_s1: detect::MASK_OF_S1,
+            concave_share: h.concave_share,
+            mask_of_s1: h.mask_of_s1,
             // Off with --planar too.
-            faces: (!h.planar).then_some(detect::FACE_GAMMA_RATIO),
-            grown_bend: Some(detect::GROWN_BEND),
+            faces: (!h.planar && h.face_ratio > 0.0).then_some(h.face_ratio),
+            grown_bend: Some(h.grown_bend),
         },
         refine: refine::RefineParams {
             delta: h.delta1,
