@@ -192,13 +192,14 @@ pub fn galerkin<F: Fn(usize, usize) -> f64 + Sync>(
 ///
 /// Until 2026-12-21 the cap pruned the full level after this function made it: on the 8-part
 /// scene at 1M points and 0.3% noise (falloff 10, seed 1) level 2's unpruned full rows (mean
-/// degree 74, pruned 36) set `segment`'s peak RSS, 731 MB.
+/// degree 87.7, pruned to 36.1; level 1 69.4 → 49.4) set `segment`'s peak RSS, 731 MB.
 ///
 /// O(nnz), serial: two passes over the entries.
 fn prune_upper(up: &mut ChunkRows) {
     let n = up.lens.len();
     let start = |lens: &[usize], k: usize| if k == 0 { 0 } else { lens[k - 1] };
-    // lower[l]: Σ_{k<l} w_kl so far, in ascending k, as row l's full row begins.
+    // Before row k is reached, degree[k] holds Σ_{j<k} w_jk in ascending j: its full row's
+    // lower part, summed first as the full row begins with it.
     let mut degree = vec![0f64; n];
     for k in 0..n {
         let mut d = degree[k];

@@ -110,8 +110,9 @@ fn refine_with(
         // u on level s − 1: Σ_c p_ic u_c, each point's terms summed in ascending c. The nodes
         // that c interpolates to are its seed and some of the seed's neighbours; their rows
         // of P are short (about 4 entries at 1M points). Through Pᵀ instead, the transposes
-        // of every level below the highest candidate cost 71 MB of `segment`'s peak on the
-        // 8-part scene at 1M points (0.1% noise, falloff 10), where they set it (690 MB).
+        // of every level below the highest candidate cost 23 MB of `segment`'s peak on the
+        // 8-part scene at 1M points (0.1% noise, falloff 10), where they set it (705 → 682 MB;
+        // 73 MB resident while they lived).
         support.clear();
         for &(c, v) in &u {
             let seed = seeds[c as usize];
