@@ -1541,3 +1541,29 @@ fn the_boundary_refit_reads_the_noise_measured_at_any_neighbourhood() {
         );
     }
 }
+
+#[test]
+fn a_box_whose_boundary_noise_blurred_passes_the_contrast_test() {
+    // Layout 1 at 25k points, noise 0.1% of its diagonal: the box of part 4 (0.53 × 1.1, 0.41
+    // high) is salient only with a contrast Γᶜ between 0.30 (ALGORITHM.md §9's τ_c) and 0.35,
+    // hagg's default (`detect::MAX_CONTRAST`). Measured: ARI 0.818 → 0.957, the box 0.07 →
+    // 0.95 (the issue-4 grid's scene of that cell, seed 1).
+    let parts = synthetic::random_layout(1);
+    let (scene, cloud) = grid_scene(&parts, 25_000, 0.001, 1.0, 1);
+    let run = |contrast: f64| {
+        let mut config = SegmentConfig::default();
+        config.detect.rule = hagg::extract::detect::Rule::Both {
+            gamma: hagg::extract::detect::MAX_ENERGY,
+            contrast,
+        };
+        let score = segment_score(&cloud, &scene.labels, &config);
+        (score.ari, best_iou(&score, 4))
+    };
+    let (ari, four) = run(hagg::extract::detect::MAX_CONTRAST);
+    assert!(ari >= 0.93 && four >= 0.9, "ARI {ari}, part 4 {four}");
+    let (ari, four) = run(0.30);
+    assert!(
+        ari < 0.9 && four < 0.5,
+        "τ_c 0.30: ARI {ari}, part 4 {four}"
+    );
+}

@@ -404,9 +404,11 @@ pub struct HierarchyArgs {
     /// applies it.
     #[arg(long, default_value_t = FACE_RATIO, allow_negative_numbers = true, value_name = "R")]
     pub face_ratio: f64,
-    /// τ_c: largest contrast Γᶜ (mean boundary coupling over mean internal coupling).
-    #[arg(long, default_value_t = 0.30, allow_negative_numbers = true)]
-    pub max_contrast: f64,
+    /// τ_c: largest contrast Γᶜ (mean boundary coupling over mean internal coupling). Higher
+    /// keeps parts whose boundary noise has blurred (a low box at noise 0.3% of its scene's
+    /// size reached Γᶜ 0.32). Default: 0.35; 0.30 with --planar.
+    #[arg(long, allow_negative_numbers = true)]
+    pub max_contrast: Option<f64>,
     /// Also require a part's mean boundary coupling to be below this fraction of the mean of
     /// the other boundaries at its level (e.g. 0.5). Γ and Γᶜ compare a boundary with the
     /// part's internal weight, and near the top of the hierarchy both are small for any large
@@ -629,12 +631,26 @@ impl HierarchyArgs {
             MAX_ENERGY
         })
     }
+
+    /// τ_c as given, or the default: 0.35, and 0.30 with --planar, where it was calibrated
+    /// (`DetectParams::default` has the figures).
+    pub fn max_contrast(&self) -> f64 {
+        self.max_contrast.unwrap_or(if self.planar {
+            PLANAR_MAX_CONTRAST
+        } else {
+            MAX_CONTRAST
+        })
+    }
 }
 
 /// The default τ_Γ (see [`HierarchyArgs::max_energy`]; `DetectParams::default` has the figures).
 pub const MAX_ENERGY: f64 = crate::extract::detect::MAX_ENERGY;
 /// The default τ_Γ with --planar.
 pub const PLANAR_MAX_ENERGY: f64 = 0.05;
+/// The default τ_c (see [`HierarchyArgs::max_contrast`]).
+pub const MAX_CONTRAST: f64 = crate::extract::detect::MAX_CONTRAST;
+/// The default τ_c with --planar: the spec's 0.30.
+pub const PLANAR_MAX_CONTRAST: f64 = 0.30;
 /// The default --concave-large.
 pub const CONCAVE_LARGE: f64 = crate::extract::detect::CONCAVE_LARGE_AREA;
 /// The default --concave-above.

@@ -299,8 +299,8 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             format!("{r} must be > 0")
         })?;
     }
-    check("--max-contrast", h.max_contrast > 0.0, || {
-        format!("{} must be > 0", h.max_contrast)
+    check("--max-contrast", h.max_contrast() > 0.0, || {
+        format!("{} must be > 0", h.max_contrast())
     })?;
     let mut factors = match h.multiscale {
         MultiscaleArg::Curvature => Rescale::curvature_factors(h.rho, h.varsigma),
@@ -435,10 +435,10 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             rule: match h.detect {
                 DetectArg::Both => detect::Rule::Both {
                     gamma: h.max_energy(),
-                    contrast: h.max_contrast,
+                    contrast: h.max_contrast(),
                 },
                 DetectArg::Gamma => detect::Rule::Gamma(h.max_energy()),
-                DetectArg::Contrast => detect::Rule::Contrast(h.max_contrast),
+                DetectArg::Contrast => detect::Rule::Contrast(h.max_contrast()),
             },
             min_area: h.s1,
             max_area: h.s2,

@@ -385,7 +385,7 @@ fn segment(a: &SegmentArgs, quiet: bool) -> Result<()> {
             seg.features.report.geom_k,
             seg.features.report.graph.kind,
             h.alpha, h.eta, h.lambda, h.rho, h.varsigma, h.theta, h.s1, h.s2, h.delta1,
-            h.detect, h.max_energy(), h.max_contrast
+            h.detect, h.max_energy(), h.max_contrast()
         );
     let summary = write_outputs(
         &a.base,

@@ -157,7 +157,7 @@ impl Default for DetectParams {
         DetectParams {
             rule: Rule::Both {
                 gamma: MAX_ENERGY,
-                contrast: 0.30,
+                contrast: MAX_CONTRAST,
             },
             min_area: 0.01,
             max_area: 0.3,
@@ -221,6 +221,23 @@ pub fn detect(pyramid: &Pyramid, params: &DetectParams) -> Vec<Candidate> {
 
 /// The default τ_Γ (see [`DetectParams::default`]).
 pub const MAX_ENERGY: f64 = 0.25;
+
+/// The default τ_c, where §9 has 0.30 (which `--planar` keeps).
+///
+/// Under noise a part's boundary blurs and its contrast rises with its energy: on layout 2 at
+/// 100k points and noise 0.3% of the scene's size, a low box (0.35 high) never forms an
+/// aggregate below both thresholds; at level 7 it has Γ 0.26 and Γᶜ 0.32. Measured 2026-12-21
+/// (parts with best IoU ≥ 0.9 of 528 over the issue-4 grid's 72 scenes; mean ARI / mean worst /
+/// parts found in the sweep's own count), 0.30 → 0.35: grid 429 → 429 (0.960 / 0.914 / 153 →
+/// 0.960 / 0.920 / 154; layout 1 at 25k / 0.1% 0.818 → 0.957), seed 2 431 → 433 (0.959 /
+/// 0.907 / 153 → 0.962 / 0.907 / 153), seed 3 421 → 421 (0.951 / 0.894 / 153 → 0.951 / 0.896 /
+/// 153; layout 1 at 100k / 0.3% / falloff 10 0.871 → 0.940), turned 1° 416 → 416 (three
+/// scenes up by 0.05–0.07, layout 1 at 1M / 0.05% 0.992 → 0.960, a slab piece), held-out
+/// layouts 0.979 / 0.922 / 21 the same; no part lost anywhere by more than 0.03. `building.ply`
+/// 0.278 the same; meshes (`--s2 0.8`) elephant / bunny / armadillo 12 / 9 / 3 → 14 / 10 / 3
+/// features, as points 3 / 7 / 4 → 4 / 9 / 4. With τ_Γ 0.3 as well the held-out layouts fell
+/// to 0.917 (their slab cut); README has that row.
+pub const MAX_CONTRAST: f64 = 0.35;
 
 /// The default area of [`DetectParams::concave_large`] (`--concave-large`).
 ///
