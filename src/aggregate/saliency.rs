@@ -46,8 +46,8 @@ pub fn degree_scale(mean_degree: f64) -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Rule {
-    /// Γ < gamma and Γᶜ < contrast (the spec's default: 0.05 and 0.30; hagg's 0.25 and 0.30,
-    /// with a concave boundary above 0.05).
+    /// Γ < gamma and Γᶜ < contrast (the spec's default: 0.05 and 0.30; hagg's 0.25 and 0.35,
+    /// with a concave boundary above 0.05, and 0.05 and 0.30 with `--planar`).
     Both {
         /// τ_Γ.
         gamma: f64,
