@@ -174,11 +174,11 @@ pub fn galerkin<F: Fn(usize, usize) -> f64 + Sync>(
     drop(outs);
     // Pᵀ's last use: free it before the assembly, the step's memory peak.
     drop(pt);
-    let pruned =
-        degree_cap > 0.0 && (2 * up.cols.len()) as f64 / coarse.max(1) as f64 > degree_cap && {
-            prune_upper(&mut up);
-            true
-        };
+    // The full level's mean degree: each upper entry stands for two.
+    let pruned = degree_cap > 0.0 && (2 * up.cols.len()) as f64 / coarse.max(1) as f64 > degree_cap;
+    if pruned {
+        prune_upper(&mut up);
+    }
     CoarseGraph {
         pruned,
         ..expand_symmetric(coarse, up)

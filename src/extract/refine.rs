@@ -55,8 +55,9 @@ pub fn refine(
 /// (NaN where a node is not in the support), dropped when all are done. Until 2026-12-21 each
 /// candidate gathered its terms in a list of (point, term) pairs, merged them by a sort and
 /// looked u up in a hash map. On the 8-part scene at 1M points (0.1% noise, falloff 10) the
-/// stage then took 0.41 s and `segment` peaked at 722 MB; now 0.15 s and 705 MB. The same
-/// indicators to the bit: each point's terms are added in the same order.
+/// stage then took 0.41 s and `segment` peaked at 722 MB; with the dense arrays 0.15 s and 705 MB
+/// (682 MB since refinement reads no transposes of P). The same indicators to the
+/// bit: each point's terms are added in the same order.
 pub fn refine_all(
     pyramid: &Pyramid,
     wanted: &[(usize, u32)],
