@@ -138,6 +138,39 @@ fn the_input_is_never_overwritten() {
     assert_eq!(std::fs::read(&input).unwrap(), before);
 }
 
+#[cfg(unix)]
+#[test]
+fn writing_to_a_device_leaves_the_device() {
+    // `-o /dev/null` wrote a temporary file and renamed it over the device: run as root, that
+    // made `/dev/null` a regular file, and every later reader of it got what the last writer
+    // had left there (cargo's own rustc probe among them).
+    use std::os::unix::fs::FileTypeExt;
+    let null = std::path::Path::new("/dev/null");
+    let is_device = || {
+        std::fs::metadata(null)
+            .map(|m| m.file_type().is_char_device())
+            .unwrap_or(false)
+    };
+    if !is_device() {
+        return;
+    }
+    let (code, _, err) = run(&[&"features", &sample("b9_training.ply"), &"-o", &null, &"-q"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(is_device(), "the output made /dev/null a regular file");
+    let out = tempdir("device").join("out.ply");
+    let (code, _, err) = run(&[
+        &"features",
+        &sample("b9_training.ply"),
+        &"-o",
+        &out,
+        &"--report",
+        &null,
+        &"-q",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(is_device(), "the report made /dev/null a regular file");
+}
+
 #[test]
 fn output_is_byte_identical_for_one_and_two_threads() {
     let dir = tempdir("threads");

@@ -420,7 +420,21 @@ pub fn write_cloud(
 
 /// Runs `write` on a temporary file beside `path`, then renames it over `path`; on failure the
 /// temporary file is removed and `path` is left as it was.
+///
+/// Where `path` already names something other than a regular file or a directory (`/dev/null`,
+/// `/dev/stdout`, a named pipe), `write` writes to it directly: a rename would replace the device
+/// or pipe with a regular file. Run as root, `-o /dev/null` did that to this machine's
+/// `/dev/null` (2026-12-21), and every later reader of it read what the last writer had left.
 pub fn atomic_write(path: &Path, write: impl FnOnce(std::fs::File) -> Result<()>) -> Result<()> {
+    if let Ok(meta) = std::fs::metadata(path) {
+        if !meta.is_file() && !meta.is_dir() {
+            let file = std::fs::OpenOptions::new()
+                .write(true)
+                .open(path)
+                .map_err(|e| Error::io(path, e))?;
+            return write(file);
+        }
+    }
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
