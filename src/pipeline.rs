@@ -538,6 +538,7 @@ fn features_with(
                 // where a falloff makes it sparse): issue-4 grid mean ARI 0.865 against 0.853,
                 // mean worst 0.686 against 0.737, held-out 0.940 / 0.779 against 0.902 / 0.646.
                 let spacing = median.unwrap_or(0.0) as f32;
+                let noise = measured.noise as f32;
                 let side = |unoriented: &[Vec3], curvature: &[f32]| {
                     want_angles
                         .then(|| crate::similarity::angle_table(&graph, unoriented, curvature))
@@ -548,6 +549,7 @@ fn features_with(
                     &mut normals,
                     &mut curvature,
                     spacing,
+                    noise,
                     side,
                 );
                 progress.finish();
@@ -922,8 +924,10 @@ pub fn segment(
         // is kept: noise raises a true part's Γ, and a box's face can reach the same Γ and Γᶜ,
         // but it is bounded by convex creases. Nor one that holds a part found below the gate:
         // that is the part with some of the ground around it, and the ground's boundary against
-        // the neighbouring parts' feet bends concavely too. The bend is read where the mask
-        // ends or, failing that, one ring of neighbours out (`DetectParams::concave_boundary`).
+        // the neighbouring parts' feet bends concavely too. Nor a flat piece, whose normals all
+        // point one way (`DetectParams::flat`): a stretch of ground between parts' feet. The
+        // bend is read where the mask ends or, failing that, one ring of neighbours out
+        // (`DetectParams::concave_boundary`).
         let concave = if gated(&c) {
             let concave = detect_params.concave_boundary(
                 &pyramid.levels[0],
@@ -931,7 +935,10 @@ pub fn segment(
                 oriented,
                 c.saliency.gamma,
             );
-            if concave.is_none() || detect::holds_any(&mask_nodes, &plain) {
+            let flat = detect_params
+                .flat
+                .is_some_and(|r| oriented.is_some_and(|n| detect::resultant(&mask_nodes, n) >= r));
+            if concave.is_none() || detect::holds_any(&mask_nodes, &plain) || flat {
                 continue;
             }
             concave

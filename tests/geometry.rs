@@ -337,3 +337,35 @@ fn graph_hop_geometry_measures_the_sphere() {
         "2 hops {hop2}, k_geom 40 {knn40}"
     );
 }
+
+#[test]
+fn a_thin_slabs_two_faces_point_away_from_each_other() {
+    // A slab 2 × 2 × 0.05, too thin for an enclosed voxel (no anchors): the spanning tree alone
+    // orients it. Its k-NN graph joins the top face to the bottom one straight through the slab,
+    // with the normals parallel, so a tree that compares normals directly takes those steps first
+    // and turns the bottom face the top's way. Where a neighbour lies off the point's tangent
+    // plane the tree compares it with the normal reflected in the plane across the step
+    // (König and Gumhold 2009), and takes such steps after the plain ones.
+    let parts = [hagg::synthetic::Primitive::Box {
+        lo: [0.0, 0.0, 0.0],
+        hi: [2.0, 2.0, 0.05],
+    }];
+    let scene = hagg::synthetic::scene(&parts, 30_000, 0.0005, 1);
+    let cloud = to_cloud(&scene.sample, false);
+    let f = features(&cloud, &FeaturesConfig::default(), &NoProgress);
+    assert_eq!(f.report.normal_orientation, "propagated");
+    let (mut outward, mut faces) = (0usize, 0usize);
+    for (sorted, &i) in f.order.iter().enumerate() {
+        let t = scene.sample.normals[i as usize];
+        if t[2].abs() < 0.9 {
+            continue;
+        }
+        let n = f.geometry.normals[sorted];
+        faces += 1;
+        outward += (n[0] as f64 * t[0] + n[1] as f64 * t[1] + n[2] as f64 * t[2] > 0.0) as usize;
+    }
+    assert!(
+        outward as f64 >= 0.98 * faces as f64,
+        "{outward} of the faces' {faces} normals outward"
+    );
+}

@@ -376,7 +376,7 @@ pub struct HierarchyArgs {
     #[arg(long, default_value_t = CONCAVE_ABOVE, allow_negative_numbers = true)]
     pub concave_above: f64,
     /// Parts covering more than this fraction of the surface need the same concave boundary
-    /// from Γ 0.01 on: a face of the scene (a slab's bottom, a wall, a box's side) can pass the
+    /// from Γ 0.001 on: a face of the scene (a slab's bottom, a wall, a box's side) can pass the
     /// energy test with a small Γ but meets its surroundings along convex creases only. At or
     /// above --s2 it has no effect, nor with --planar.
     #[arg(long, default_value_t = CONCAVE_LARGE, allow_negative_numbers = true, value_name = "A")]
@@ -393,6 +393,14 @@ pub struct HierarchyArgs {
     /// which the normals smear a crease. Bends lie in [-2, 2], so 2 or more turns it off.
     #[arg(long, default_value_t = GROWN_BEND, allow_negative_numbers = true, value_name = "B")]
     pub grown_bend: f64,
+    /// A part held to the boundary test (above --concave-above, or large) is refused when its
+    /// normals nearly all point one way: the mean resultant length of its unit normals is at
+    /// least this (1 for a flat patch, near 0 for a closed object). Such a part is a flat piece
+    /// of a larger surface, a stretch of ground between other parts' feet whose boundary bends
+    /// concavely where it meets them. Above 1 turns it off; off with --planar, whose parts are
+    /// flat.
+    #[arg(long, default_value_t = FLAT, allow_negative_numbers = true, value_name = "R")]
+    pub flat: f64,
     /// A part's refined mask may cover from this share of --s1 on, when its aggregate covers
     /// --s1 itself: refinement trims a thin part's mask (a table's leg, 1.1% of its scene,
     /// often had a mask just under 1%). 1: the mask must reach --s1 too.
@@ -659,6 +667,8 @@ pub const CONCAVE_ABOVE: f64 = crate::extract::detect::CONCAVE_ABOVE;
 pub const CONCAVE_SHARE: f64 = crate::extract::detect::CONCAVE_SHARE;
 /// The default --grown-bend.
 pub const GROWN_BEND: f64 = crate::extract::detect::GROWN_BEND;
+/// The default --flat.
+pub const FLAT: f64 = crate::extract::detect::FLAT_RESULTANT;
 /// The default --mask-of-s1.
 pub const MASK_OF_S1: f64 = crate::extract::detect::MASK_OF_S1;
 /// The default --face-ratio.

@@ -258,6 +258,9 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             )
         },
     )?;
+    check("--flat", h.flat >= 0.0 && h.flat.is_finite(), || {
+        format!("{} must be 0 or more (above 1 turns it off)", h.flat)
+    })?;
     check(
         "--mask-of-s1",
         h.mask_of_s1 > 0.0 && h.mask_of_s1 <= 1.0,
@@ -452,6 +455,7 @@ pub fn segment(args: &SegmentArgs) -> Result<crate::pipeline::SegmentConfig> {
             // Off with --planar too.
             faces: (!h.planar && h.face_ratio > 0.0).then_some(h.face_ratio),
             grown_bend: Some(h.grown_bend),
+            flat: (!h.planar && h.flat <= 1.0).then_some(h.flat),
         },
         refine: refine::RefineParams {
             delta: h.delta1,

@@ -130,6 +130,10 @@ pub struct DetectParams {
     /// when the mask grown by one ring of neighbours bends concavely by more than this
     /// ([`grown_bends_concavely`], [`GROWN_BEND`]); `None`: the mask's own boundary only.
     pub grown_bend: Option<f64>,
+    /// Candidates held to the bend test whose mask's normals have a mean resultant length of at
+    /// least this ([`resultant`], [`FLAT_RESULTANT`]) are flat pieces of a larger surface, not
+    /// parts; `None`: no such condition.
+    pub flat: Option<f64>,
 }
 
 impl Default for DetectParams {
@@ -168,6 +172,7 @@ impl Default for DetectParams {
             mask_of_s1: MASK_OF_S1,
             faces: Some(FACE_GAMMA_RATIO),
             grown_bend: Some(GROWN_BEND),
+            flat: Some(FLAT_RESULTANT),
         }
     }
 }
@@ -267,7 +272,14 @@ pub const MAX_CONTRAST: f64 = 0.35;
 pub const CONCAVE_LARGE_AREA: f64 = 0.07;
 
 /// The Γ of [`DetectParams::concave_large`].
-pub const CONCAVE_LARGE_ABOVE: f64 = 0.01;
+///
+/// 0.001 since 2026-12-24 (0.01 before): with the orientation's reflection the sphere on the
+/// cube (§10 1b) comes out with 99.6% of the sphere's normals outward instead of 93.8%, the
+/// pyramid's top merges the sphere with three pieces of the cube, and the cube's faces (11% of
+/// the surface each, Γ 0.001–0.002, convex boundaries) passed as parts: 0.970 → 0.470; from
+/// 0.001 they take the bend test and fail it, 0.885 (measured on the first build of the
+/// reflection, 2026-12-21; README).
+pub const CONCAVE_LARGE_ABOVE: f64 = 0.001;
 
 /// The default [`DetectParams::concave_share`].
 ///
@@ -340,6 +352,38 @@ pub fn bends_concavely(
 /// large-part test from 7% (grid 424): a margin of 0.08 gives the same grid, 0.03 the same parts
 /// but that layout scene's slab piece again (0.986 → 0.878; mean worst 0.903 → 0.898).
 pub const GROWN_BEND: f64 = 0.05;
+
+/// The default [`DetectParams::flat`].
+///
+/// With the orientation's reflection (2026-12-24) the held-out layout 4 at 100k points and noise
+/// 0.05% (seed 2) had its slab's top cut: a piece between the parts' feet (level 8, Γ 0.221,
+/// 8.5% of the surface) bends concavely where it meets them (mean −0.050 across its boundary),
+/// slab 1.00 → 0.86, ARI 0.992 → 0.778. Its normals' mean resultant length is 0.999; that of
+/// the candidates that passed the bend test in four probed sweep scenes 0.03–0.85 (legs
+/// 0.06–0.09). Held-out layouts 61 → 61 of 63 parts; the grid and seeds 2, 3 and turned 1° 439,
+/// 439, 431, 427 of 528 with it, 439, 438, 431, 427 without (README has the rest).
+pub const FLAT_RESULTANT: f64 = 0.95;
+
+/// The mean resultant length of the unit normals of `mask` (NaN normals left out; 0 when none
+/// is defined): 1 when they all point one way, near 0 over a closed surface.
+///
+/// Complexity: O(mask).
+pub fn resultant(mask: &[u32], normals: &[[f32; 3]]) -> f64 {
+    let (mut s, mut m) = ([0.0f64; 3], 0usize);
+    for &i in mask {
+        let v = normals[i as usize];
+        if !v[0].is_nan() {
+            for a in 0..3 {
+                s[a] += f64::from(v[a]);
+            }
+            m += 1;
+        }
+    }
+    if m == 0 {
+        return 0.0;
+    }
+    (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt() / m as f64
+}
 
 /// Whether `mask` grown by one ring of `fine`'s neighbours meets its surroundings along a clearly
 /// concave boundary: the mean bend of [`grown_boundary_bend`] below −`margin`. False without
@@ -514,14 +558,25 @@ pub struct Bend {
 }
 
 /// How a mask's boundary bends, over the fine graph's edges (i, j) leaving it (i in, j out):
-/// each edge's bend (n_j − n_i)·(x_j − x_i) / |x_j − x_i| with oriented normals, negative where
-/// the edge crosses a concave crease (a part resting on or joined to its surroundings), positive
-/// where it crosses a convex one (a box's face against its neighbours); their mean and the
-/// share of them below 0. `None` without such edges. `inside` marks the mask's nodes; `rows` is
-/// the fine graph (offsets, columns).
+/// each edge's bend (n_j − n_i)·s / |x_j − x_i| with oriented normals, where s is the step
+/// x_j − x_i less its part along the boundary: its components along n_i and along g_i, the
+/// direction across the boundary at i (the mean of i's unit steps out of the mask, in i's
+/// tangent plane). Negative where the edge crosses a concave crease (a part resting on or joined
+/// to its surroundings), positive where it crosses a convex one (a box's face against its
+/// neighbours); their mean and the share of them below 0. `None` without such edges. `inside`
+/// marks the mask's nodes; `rows` is the fine graph (offsets, columns).
 ///
-/// Measured (2026-12-20, means): a box's side faces that pass at τ_Γ 0.1 on the 8-part scene (Γ
-/// 0.097 and 0.099) +0.136 and +0.095; layout 1's primitives at 0.3% noise (Γ 0.20 and 0.081)
+/// Across, not along (2026-12-24): round a thin part (the 8-part table's legs, radius 0.07)
+/// many boundary edges run along the boundary, and over the whole step their normals' turn is
+/// the part's own curvature, +0.1 to +0.5 per edge on an outward leg (and as much negative on a
+/// leg inside out, which then passed): legs whose masks stop short of the tabletop bent +0.086
+/// and +0.002 where the across bend passes them (`tests/hierarchy.rs`). With the orientation's
+/// reflection ([`propagate`](crate::geometry::orient::propagate)), which turns the legs and the
+/// tabletop's underside outward, and [`FLAT_RESULTANT`], parts with best IoU ≥ 0.9 of 528 a
+/// set: grid 429 → 439, seed 2 433 → 439, seed 3 421 → 431, turned 1° 416 → 427 (README).
+///
+/// Measured (2026-12-20, means, the bend then over the whole step): a box's side faces that
+/// pass at τ_Γ 0.1 on the 8-part scene (Γ 0.097 and 0.099) +0.136 and +0.095; layout 1's primitives at 0.3% noise (Γ 0.20 and 0.081)
 /// −0.042 and −0.026; clean parts on a slab −0.02 to −0.24. The share ([`CONCAVE_SHARE`]) on
 /// the 8-part scene at 400k points (seed 2): faces of the slab 0.04–0.09 at 0.05% noise, the
 /// sphere 0.59 there and 0.52 at 0.3% (mean +0.034), the table's legs 0.05–0.21 at 0.05% and
@@ -538,16 +593,52 @@ pub fn boundary_bend(
     let (mut m, mut sum, mut concave) = (0usize, 0.0f64, 0usize);
     for &i in mask {
         let i = i as usize;
-        for &j in &cols[offsets[i]..offsets[i + 1]] {
-            let j = j as usize;
-            if inside[j] || normals[i][0].is_nan() || normals[j][0].is_nan() {
-                continue;
-            }
-            let d: [f64; 3] = std::array::from_fn(|a| f64::from(position[j][a] - position[i][a]));
+        if normals[i][0].is_nan() {
+            continue;
+        }
+        let ni: [f64; 3] = std::array::from_fn(|a| f64::from(normals[i][a]));
+        let step = |j: usize| -> [f64; 3] {
+            std::array::from_fn(|a| f64::from(position[j][a] - position[i][a]))
+        };
+        let out = || {
+            cols[offsets[i]..offsets[i + 1]]
+                .iter()
+                .map(|&j| j as usize)
+                .filter(|&j| !inside[j] && !normals[j][0].is_nan())
+        };
+        // The direction across the boundary at i: the mean of its outward steps in its tangent
+        // plane. Each edge's bend is taken over its step less the part along the boundary, so
+        // a surface curving along the boundary (round a thin leg) adds nothing.
+        let mut o = [0.0f64; 3];
+        for j in out() {
+            let d = step(j);
             let len = d.iter().map(|v| v * v).sum::<f64>().sqrt();
             if len > 0.0 {
+                for a in 0..3 {
+                    o[a] += d[a] / len;
+                }
+            }
+        }
+        let on = (0..3).map(|a| o[a] * ni[a]).sum::<f64>();
+        for a in 0..3 {
+            o[a] -= on * ni[a];
+        }
+        let olen = o.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let across = (olen > 0.0).then(|| o.map(|v| v / olen));
+        for j in out() {
+            let d = step(j);
+            let len = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if len > 0.0 {
+                let dd = match across {
+                    Some(o) => {
+                        let dn = (0..3).map(|a| d[a] * ni[a]).sum::<f64>();
+                        let dorth = (0..3).map(|a| d[a] * o[a]).sum::<f64>();
+                        std::array::from_fn(|a| dn * ni[a] + dorth * o[a])
+                    }
+                    None => d,
+                };
                 let bend = (0..3)
-                    .map(|a| f64::from(normals[j][a] - normals[i][a]) * d[a])
+                    .map(|a| f64::from(normals[j][a] - normals[i][a]) * dd[a])
                     .sum::<f64>()
                     / len;
                 sum += bend;
@@ -688,6 +779,42 @@ mod tests {
             ),
             None
         );
+    }
+
+    #[test]
+    fn a_boundary_bends_only_across_itself() {
+        // Node 0 inside; outside: node 1 one unit across the boundary (+x), nodes 2 and 3 along
+        // it (±y, a little outward). The normals turn along the boundary as round a thin
+        // cylinder (convex: each along-edge alone bends +0.69), which says nothing about the
+        // crease across it.
+        let offsets = [0usize, 3, 4, 5, 6];
+        let cols = [1u32, 2, 3, 0, 0, 0];
+        let position = [
+            [0.0f32, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.2, 1.0, 0.0],
+            [0.2, -1.0, 0.0],
+        ];
+        let inside = [true, false, false, false];
+        let (up, s) = ([0.0f32, 0.0, 1.0], 0.5f32.sqrt());
+        let bend = |n1: [f32; 3]| {
+            let normals = [up, n1, [0.0, s, s], [0.0, -s, s]];
+            boundary_bend(&[0], &inside, (&offsets, &cols), &position, &normals).unwrap()
+        };
+        let flat = bend(up);
+        assert!(flat.mean.abs() < 1e-6, "{flat:?}");
+        let valley = bend([-s, 0.0, s]);
+        assert!(valley.mean < -0.2, "{valley:?}");
+    }
+
+    #[test]
+    fn a_flat_patchs_normals_have_a_resultant_of_one() {
+        let up = [0.0f32, 0.0, 1.0];
+        let down = [0.0f32, 0.0, -1.0];
+        let nan = [f32::NAN; 3];
+        assert!((resultant(&[0, 1, 2], &[up, up, nan]) - 1.0).abs() < 1e-12);
+        assert!(resultant(&[0, 1], &[up, down]).abs() < 1e-12);
+        assert_eq!(resultant(&[0], &[nan]), 0.0);
     }
 
     #[test]

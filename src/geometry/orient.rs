@@ -8,7 +8,11 @@
 //!  the points reached from the anchors, and the regions without anchors smaller than the
 //!    larger of 256 points and 0.5% of all: a spanning forest grown from all anchors at once,
 //!    most parallel normals first (Prim's order, the angle between the two normals in 64
-//!    buckets); each normal flipped to agree with the one it was reached from
+//!    buckets); each normal flipped to agree with the one it was reached from, or, where the
+//!    neighbour lies more than 3√2 σ̂ off the point's tangent plane (across a crease, or on the
+//!    far face of a slab thinner than the neighbourhood), with that normal reflected in the
+//!    plane that bisects the step, n − 2 (n·e) e (König and Gumhold 2009); such steps wait in
+//!    the back half of the buckets, after every plain step of up to 45°
 //!  every other connected region (no enclosed volume: open sheets, scans of one side, parts too
 //!    thin or too sparse for one): the same tree from its first point; then an open sheet
 //!    facing mostly up or down (|Σ n| > N/2, |Σ n_z| ≥ |Σ n|/2) is turned up (terrain, towards
@@ -27,6 +31,16 @@ use crate::math::{dot, Vec3};
 
 /// Angle buckets of the tree's priority queue.
 const BUCKETS: usize = 64;
+
+/// A step of the tree leaves its point's tangent plane where the neighbour lies more than this
+/// many σ̂ off it (3√2: the difference of two points' noise at three standard deviations).
+const REFLECT_NOISE: f32 = 3.0 * std::f32::consts::SQRT_2;
+
+/// ... and at least this many point spacings (noise-free scans).
+const REFLECT_SPACING: f32 = 0.1;
+
+/// A bucket entry's code for a root of the forest (its own orientation is its anchor's vote).
+const ROOT: u32 = u32::MAX;
 
 /// A component whose oriented normals sum to more than this share of their count is an open
 /// sheet (a closed surface's nearly cancel; a flat patch's sum to 1).
@@ -293,7 +307,16 @@ fn anchors(graph: &NeighborGraph, normals: &[Vec3], votes: &[i8]) -> Vec<i8> {
 
 /// Orients `normals` (NaN where undefined, left alone) consistently over `graph`, negating
 /// `curvature` with each flipped normal; `spacing` is the median nearest-neighbour distance (0:
-/// no anchors, every component by its tree and vote). Returns the number of points flipped.
+/// no anchors, every component by its tree and vote), `noise` the noise σ̂ (the tree's steps
+/// off the tangent plane: beyond 3√2 σ̂, and at least a tenth of `spacing`). Returns the number
+/// of points flipped.
+///
+/// The reflection (2026-12-24): the 8-part scene's tabletop, a slab 0.1 thick, had its
+/// underside inside out in 12 of its 18 sweep scenes at 25k–400k points (seed 1), and the legs
+/// with it or half and half: the tree crossed from the top face straight to the underside, the
+/// normals parallel, before it went round the rim. On the 100k / 0.05% / falloff 10 scene the
+/// tabletop's inside-out points go 3,163 → 1 of 6,712 and the legs' 1,038 → 0 of 1,806. Without
+/// the deferral to the back half the 100k / 0.3% sphere fell 0.947 → 0.690 (first build).
 ///
 /// # Complexity
 /// O(E + V) (a bucket queue instead of a heap; each edge is pushed at most once from each end;
@@ -305,8 +328,9 @@ pub fn propagate(
     normals: &mut [Vec3],
     curvature: &mut [f32],
     spacing: f32,
+    noise: f32,
 ) -> usize {
-    propagate_beside(xyz, graph, normals, curvature, spacing, |_, _| ()).0
+    propagate_beside(xyz, graph, normals, curvature, spacing, noise, |_, _| ()).0
 }
 
 /// [`propagate`], running `beside` on the normals and curvatures as they were before
@@ -319,6 +343,7 @@ pub fn propagate_beside<R: Send>(
     normals: &mut [Vec3],
     curvature: &mut [f32],
     spacing: f32,
+    noise: f32,
     beside: impl FnOnce(&[Vec3], &[f32]) -> R + Send,
 ) -> (usize, R) {
     let n = xyz.len();
@@ -330,7 +355,7 @@ pub fn propagate_beside<R: Send>(
     let (flip, side) = {
         let (normals, curvature): (&[Vec3], &[f32]) = (normals, curvature);
         rayon::join(
-            || tree_flips(xyz, graph, normals, &anchor),
+            || tree_flips(xyz, graph, normals, &anchor, spacing, noise),
             || beside(normals, curvature),
         )
     };
@@ -347,8 +372,31 @@ pub fn propagate_beside<R: Send>(
 
 /// Which normals [`propagate`] flips: the trees grown from the anchors, then each free region
 /// and component on its own (sequential).
-fn tree_flips(xyz: &[Vec3], graph: &NeighborGraph, normals: &[Vec3], anchor: &[i8]) -> Vec<bool> {
+fn tree_flips(
+    xyz: &[Vec3],
+    graph: &NeighborGraph,
+    normals: &[Vec3],
+    anchor: &[i8],
+    spacing: f32,
+    noise: f32,
+) -> Vec<bool> {
     let n = xyz.len();
+    let off_plane = (REFLECT_NOISE * noise).max(REFLECT_SPACING * spacing);
+    // How n_u agrees with n_v along the step v → u, and whether the step leaves v's tangent
+    // plane: a neighbour more than `off_plane` off it lies across a crease or a thin part (the
+    // far face of a slab), where n_v is reflected in the plane normal to the step first.
+    let agree = |v: usize, u: usize| -> (f32, bool) {
+        let nv = normals[v];
+        let d = std::array::from_fn::<f32, 3, _>(|a| xyz[u][a] - xyz[v][a]);
+        let off = dot(d, nv);
+        if off_plane > 0.0 && off.abs() > off_plane {
+            let len2 = dot(d, d);
+            let r: Vec3 = std::array::from_fn(|a| nv[a] - 2.0 * off / len2 * d[a]);
+            (dot(r, normals[u]), true)
+        } else {
+            (dot(nv, normals[u]), false)
+        }
+    };
     let defined = |i: usize| !normals[i][0].is_nan();
     // The points that are no anchor, in connected regions: a small region beside anchors (a
     // crease band, a spot of unsure votes) takes its orientation from them; a large one, or
@@ -372,7 +420,8 @@ fn tree_flips(xyz: &[Vec3], graph: &NeighborGraph, normals: &[Vec3], anchor: &[i
     );
     let mut visited = free.clone();
     let mut flip = vec![false; n];
-    // Each bucket: (point, the point it was reached from), FIFO through `heads`.
+    // Each bucket: (point, whether it flips: 1 or 0, decided from the point it was reached from
+    // when the step was pushed; `ROOT` for a root), FIFO through `heads`.
     let mut buckets: Vec<Vec<(u32, u32)>> = vec![Vec::new(); BUCKETS];
     let mut heads = vec![0usize; BUCKETS];
     let mut component: Vec<u32> = Vec::new();
@@ -391,7 +440,7 @@ fn tree_flips(xyz: &[Vec3], graph: &NeighborGraph, normals: &[Vec3], anchor: &[i
             if low == BUCKETS {
                 break;
             }
-            let (v, from) = buckets[low][heads[low]];
+            let (v, code) = buckets[low][heads[low]];
             heads[low] += 1;
             let v = v as usize;
             if visited[v] {
@@ -399,23 +448,24 @@ fn tree_flips(xyz: &[Vec3], graph: &NeighborGraph, normals: &[Vec3], anchor: &[i
             }
             visited[v] = true;
             component.push(v as u32);
-            let nv = normals[v];
-            if from != u32::MAX {
-                let p = from as usize;
-                let s = if flip[p] { -1.0 } else { 1.0 };
-                flip[v] = s * dot(nv, normals[p]) < 0.0;
+            flip[v] = if code == ROOT {
+                anchor[v] < 0
             } else {
-                flip[v] = anchor[v] < 0;
-            }
+                code == 1
+            };
+            let s = if flip[v] { -1.0 } else { 1.0 };
             for &u in graph.neighbors(v) {
                 let u = u as usize;
                 if visited[u] || !defined(u) {
                     continue;
                 }
-                let c = dot(nv, normals[u]).abs().min(1.0);
+                let (agreement, reflected) = agree(v, u);
+                let c = agreement.abs().min(1.0);
                 let b = (c.acos() / std::f32::consts::FRAC_PI_2 * BUCKETS as f32) as usize;
                 let b = b.min(BUCKETS - 1);
-                buckets[b].push((u as u32, v as u32));
+                // Reflected steps after every plain one of the same angle or less.
+                let b = if reflected { BUCKETS / 2 + b / 2 } else { b };
+                buckets[b].push((u as u32, u32::from(s * agreement < 0.0)));
                 low = low.min(b);
             }
         }
@@ -424,7 +474,7 @@ fn tree_flips(xyz: &[Vec3], graph: &NeighborGraph, normals: &[Vec3], anchor: &[i
     // FIFO): their own orientation is their vote's.
     for (i, &a) in anchor.iter().enumerate() {
         if a != 0 {
-            buckets[0].push((i as u32, u32::MAX));
+            buckets[0].push((i as u32, ROOT));
         }
     }
     grow(&mut buckets, &mut visited, &mut flip, &mut component);
@@ -440,7 +490,7 @@ fn tree_flips(xyz: &[Vec3], graph: &NeighborGraph, normals: &[Vec3], anchor: &[i
             continue;
         }
         component.clear();
-        buckets[0].push((start as u32, u32::MAX));
+        buckets[0].push((start as u32, ROOT));
         grow(&mut buckets, &mut visited, &mut flip, &mut component);
         // An open sheet (terrain, a facade: the normals' sum is a large share of their count,
         // where it nearly cancels on a closed surface) facing mostly up or down is turned up,
@@ -586,7 +636,7 @@ mod tests {
             }
         }
         let mut curvature = vec![0.0f32; w * h];
-        propagate(&xyz, &grid(w, h), &mut normals, &mut curvature, 0.0);
+        propagate(&xyz, &grid(w, h), &mut normals, &mut curvature, 0.0, 0.0);
         assert!(
             normals.iter().all(|n| n[2] > 0.0),
             "{:?}",
@@ -610,7 +660,7 @@ mod tests {
         }
         let mut curvature: Vec<f32> = normals.iter().map(|n| n[2].signum()).collect();
         let before = curvature.clone();
-        propagate(&xyz, &grid(w, h), &mut normals, &mut curvature, 0.0);
+        propagate(&xyz, &grid(w, h), &mut normals, &mut curvature, 0.0, 0.0);
         for (i, nv) in normals.iter().enumerate() {
             let outward = [xyz[i][0], 0.0, xyz[i][2]];
             assert!(
