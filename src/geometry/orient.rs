@@ -316,7 +316,8 @@ fn anchors(graph: &NeighborGraph, normals: &[Vec3], votes: &[i8]) -> Vec<i8> {
 /// with it or half and half: the tree crossed from the top face straight to the underside, the
 /// normals parallel, before it went round the rim. On the 100k / 0.05% / falloff 10 scene the
 /// tabletop's inside-out points go 3,163 → 1 of 6,712 and the legs' 1,038 → 0 of 1,806. Without
-/// the deferral to the back half the 100k / 0.3% sphere fell 0.947 → 0.690 (first build).
+/// the deferral to the back half the 100k / 0.3% sphere fell 0.947 → 0.690 (2026-12-21's
+/// first experiment build).
 ///
 /// # Complexity
 /// O(E + V) (a bucket queue instead of a heap; each edge is pushed at most once from each end;
