@@ -362,8 +362,8 @@ pub const GROWN_BEND: f64 = 0.05;
 /// the candidates that passed the bend test in four probed sweep scenes 0.03–0.85 (legs
 /// 0.06–0.09). Held-out layouts 61 → 61 of 63 parts; the grid and seeds 2, 3 and turned 1° 439,
 /// 439, 431, 427 of 528 with it, 439, 438, 431, 427 without (README has the rest). 0.9 gave
-/// the same grid and held-out output; 0.98 let a noisy flat piece through on the 8-part scene
-/// at 400k / 0.3% (tabletop 0.89 → 0.76).
+/// the same grid and held-out output; 0.98 let a piece with a resultant in [0.95, 0.98) through
+/// on the 8-part scene at 400k / 0.3% (tabletop 0.89 → 0.76).
 pub const FLAT_RESULTANT: f64 = 0.95;
 
 /// The mean resultant length of the unit normals of `mask` (NaN normals left out; 0 when none
