@@ -278,7 +278,10 @@ pub const CONCAVE_LARGE_AREA: f64 = 0.07;
 /// pyramid's top merges the sphere with three pieces of the cube, and the cube's faces (11% of
 /// the surface each, Γ 0.001–0.002, convex boundaries) passed as parts: 0.970 → 0.470; from
 /// 0.001 they take the bend test and fail it, 0.885 (measured on the first build of the
-/// reflection, 2026-12-21; README).
+/// reflection, 2026-12-21; README). On the build that landed (2026-12-24) the sphere on the cube
+/// scores 0.973 with 0.01 or 0.001, and 0.01 gives the same grid and held-out output and seed 2
+/// one part more (440 of 528): a candidate to go back to 0.01 once seed 3 and the turned grid
+/// agree.
 pub const CONCAVE_LARGE_ABOVE: f64 = 0.001;
 
 /// The default [`DetectParams::concave_share`].
