@@ -935,10 +935,12 @@ pub fn segment(
                 oriented,
                 c.saliency.gamma,
             );
-            let flat = detect_params
-                .flat
-                .is_some_and(|r| oriented.is_some_and(|n| detect::resultant(&mask_nodes, n) >= r));
-            if concave.is_none() || detect::holds_any(&mask_nodes, &plain) || flat {
+            let flat = || {
+                detect_params.flat.is_some_and(|r| {
+                    oriented.is_some_and(|n| detect::resultant(&mask_nodes, n) >= r)
+                })
+            };
+            if concave.is_none() || detect::holds_any(&mask_nodes, &plain) || flat() {
                 continue;
             }
             concave
